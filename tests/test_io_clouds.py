@@ -321,3 +321,22 @@ def test_ascii_pcd_with_uint_rgb(tmp_path):
     text += f"1 2 3 {(4 << 16) | (5 << 8) | 6}\n4 5 6 {0xFFFFFF}\n".encode()
     (tmp_path / "u.pcd").write_bytes(text)
     np.testing.assert_array_equal(read_pcd(tmp_path / "u.pcd").colors, [[4, 5, 6], [255, 255, 255]])
+
+
+def test_depth_scan_cloud_carries_its_image_form():
+    from toolkit.io.mcap_scan import depth_to_cloud
+    rng = np.random.default_rng(2)
+    depth = rng.integers(400, 4000, size=(6, 8)).astype(np.uint16)
+    depth[rng.random((6, 8)) < 0.3] = 0
+    rgb = rng.integers(0, 255, size=(6, 8, 3)).astype(np.uint8)
+    K = np.array([[5.0, 0, 3.5], [0, 5.0, 2.0], [0, 0, 1]])
+    cloud = depth_to_cloud(depth, K, rgb)
+    r, c = np.nonzero(depth)
+    assert np.allclose(cloud.points[:, 2], depth[r, c] / 1000.0)
+    assert np.allclose(cloud.points[:, 0], (c - 3.5) / 5.0 * depth[r, c] / 1000.0)
+    cached = cloud.organized_images()
+    # The same images as scattering the points back (what a cloud without a cache does).
+    plain = PointCloud(cloud.points, cloud.colors, pixels=cloud.pixels, image_shape=cloud.image_shape)
+    for a, b in zip(cached, plain.organized_images()):
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+    assert cloud.select(np.arange(3)).image_cache is None

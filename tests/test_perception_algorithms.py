@@ -23,6 +23,20 @@ def test_pass_through_is_inclusive_and_drops_nan():
     assert pass_through(pts, "z", (1.0, 2.0), negative=True).tolist() == [True, False, False, False, True, False]
 
 
+def test_pass_through_on_an_organised_image_matches_the_point_list():
+    rng = np.random.default_rng(4)
+    img = rng.uniform(0.0, 5.0, size=(12, 16, 3)).astype(np.float32)
+    img[rng.random((12, 16)) < 0.2] = np.nan
+    img[0, 0, 0] = np.inf  # a non-finite x with an in-range z is dropped too
+    img[0, 0, 2] = 1.0
+    mask = pass_through(img, "z", (0.3, 4.5))
+    assert mask.shape == (12, 16)
+    assert mask.reshape(-1).tolist() == pass_through(img.reshape(-1, 3), "z", (0.3, 4.5)).tolist()
+    z = img[..., 2]
+    expected = np.isfinite(img).all(axis=2) & (z >= 0.3) & (z <= 4.5)
+    assert (mask == expected).all() and not mask[0, 0]
+
+
 def test_voxel_grid_centroids_on_grid():
     rng = np.random.default_rng(1)
     centers = np.array([[0.05, 0.05, 0.05], [0.15, 0.05, 0.05], [0.05, 0.25, 0.35]])

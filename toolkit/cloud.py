@@ -1,7 +1,7 @@
 """The point cloud type that flows through the pipeline."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,6 +20,8 @@ class PointCloud:
         have no point; the pixel index keeps the image neighbourhood usable.
     image_shape: (height, width) of the organised scan, or None.
     frame: name of the coordinate frame of `points`.
+    image_cache: the organised image form (see `organized_images`) when the cloud was
+        decoded from images; a cloud is not modified in place, so the cache stays true.
     """
 
     points: np.ndarray
@@ -27,6 +29,7 @@ class PointCloud:
     pixels: np.ndarray | None = None
     image_shape: tuple[int, int] | None = None
     frame: str = "camera_optical"
+    image_cache: tuple | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.points = np.asarray(self.points, dtype=np.float64)
@@ -47,6 +50,26 @@ class PointCloud:
     @property
     def is_organized(self) -> bool:
         return self.pixels is not None
+
+    def organized_images(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """An organised cloud as images: points (H, W, 3) float32 in the cloud's frame with
+        NaN where there is no point, valid (H, W) bool, colours (H, W, 3) uint8 or None.
+        Computed once and kept (a scan decoded from a depth image comes with it)."""
+        if not self.is_organized:
+            raise InputError("the cloud is not organised: it has no pixel indices")
+        if self.image_cache is None:
+            h, w = self.image_shape
+            pts = np.full((h * w, 3), np.nan, dtype=np.float32)
+            pts[self.pixels] = self.points
+            valid = np.zeros(h * w, dtype=bool)
+            valid[self.pixels] = True
+            colors = None
+            if self.colors is not None:
+                colors = np.zeros((h * w, 3), dtype=np.uint8)
+                colors[self.pixels] = self.colors
+                colors = colors.reshape(h, w, 3)
+            self.image_cache = (pts.reshape(h, w, 3), valid.reshape(h, w), colors)
+        return self.image_cache
 
     def select(self, mask_or_index: np.ndarray) -> "PointCloud":
         """A sub-cloud keeping colours and pixel indices (boolean mask or integer index)."""

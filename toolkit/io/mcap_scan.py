@@ -52,15 +52,26 @@ class Scan:
 
 
 def depth_to_cloud(depth_mm: np.ndarray, K: np.ndarray, rgb: np.ndarray | None = None) -> PointCloud:
+    """Organised cloud of the pixels with a depth (camera optical frame, metres), with its
+    image form cached (the organised stages work on images). depth_mm: (H, W) uint16, 0 =
+    no return; K: (3, 3) intrinsics; rgb: (H, W, 3) uint8 or None."""
     h, w = depth_mm.shape
-    flat = depth_mm.reshape(-1)
-    idx = np.flatnonzero(flat)
-    z = flat[idx].astype(np.float64) / 1000.0
-    rows, cols = np.divmod(idx, w)
-    x = (cols - K[0, 2]) / K[0, 0] * z
-    y = (rows - K[1, 2]) / K[1, 1] * z
+    z = depth_mm.astype(np.float64) / 1000.0
+    x = (np.arange(w) - K[0, 2]) / K[0, 0] * z
+    y = (np.arange(h)[:, None] - K[1, 2]) / K[1, 1] * z
+    img = np.stack([x, y, z], axis=2)
+    valid = depth_mm > 0
+    idx = np.flatnonzero(valid)
+    points = img.reshape(-1, 3)[idx]
+    img = img.astype(np.float32)
+    img[~valid] = np.nan
     colors = None if rgb is None else rgb.reshape(-1, 3)[idx]
-    return PointCloud(np.stack([x, y, z], 1), colors, pixels=idx, image_shape=(h, w))
+    col_img = None
+    if rgb is not None:
+        col_img = np.zeros((h, w, 3), dtype=np.uint8)
+        col_img[valid] = rgb[valid]
+    cache = (img, valid, col_img)
+    return PointCloud(points, colors, pixels=idx, image_shape=(h, w), image_cache=cache)
 
 
 def _image(msg) -> np.ndarray:

@@ -95,19 +95,9 @@ class Door:
 
 
 def organized_images(cloud: PointCloud) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Scatter an organised cloud back into images: points (H, W, 3) float32 with NaN where
-    there is no point, valid (H, W) bool, colours (H, W, 3) uint8 or None."""
-    h, w = cloud.image_shape
-    pts = np.full((h * w, 3), np.nan, dtype=np.float32)
-    pts[cloud.pixels] = cloud.points
-    valid = np.zeros(h * w, dtype=bool)
-    valid[cloud.pixels] = True
-    colors = None
-    if cloud.colors is not None:
-        colors = np.zeros((h * w, 3), dtype=np.uint8)
-        colors[cloud.pixels] = cloud.colors
-        colors = colors.reshape(h, w, 3)
-    return pts.reshape(h, w, 3), valid.reshape(h, w), colors
+    """PointCloud.organized_images: points (H, W, 3) float32 with NaN where there is no
+    point, valid (H, W) bool, colours (H, W, 3) uint8 or None."""
+    return cloud.organized_images()
 
 
 class DoorDetector:
@@ -233,33 +223,37 @@ class DoorDetector:
 
     def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per row of `height` (R, W) (metres above the plane), the first and last column of
-        its longest run of on-plane pixels. A horizontal median filter first takes the
-        sensor noise out of the test, so that a tight threshold separates the leaf from a
-        same-coloured casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed."""
-        smooth = ndimage.median_filter(height, size=(1, self.edge_median_px), mode="nearest")
-        on = allowed & (np.abs(smooth) < self.edge_plane_threshold)
+        its longest run of on-plane pixels (the leftmost of equally long runs; last = first
+        - 1 for a row without one). A horizontal median filter first takes the sensor noise
+        out of the test, so that a tight threshold separates the leaf from a same-coloured
+        casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed."""
+        r, w = height.shape
+        first = np.zeros(r, dtype=np.int64)
+        last = np.full(r, -1, dtype=np.int64)
+        rows = np.flatnonzero(allowed.any(axis=1))
+        if len(rows) == 0:
+            return first, last
+        # Only the window of allowed pixels, padded by more than the filters reach: the
+        # median and closing results inside it are those of the whole row.
+        cols = np.flatnonzero(allowed.any(axis=0))
+        pad = self.edge_median_px + self.edge_gap_px + 2
+        c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
+        sub_h, sub_a = height[rows, c0:c1], allowed[rows, c0:c1]
+        smooth = ndimage.median_filter(sub_h, size=(1, self.edge_median_px), mode="nearest")
+        on = sub_a & (np.abs(smooth) < self.edge_plane_threshold)
         if self.edge_gap_px > 0:
-            on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & allowed | on
-        r, w = on.shape
-        # Run starts/ends: a run id per pixel from the cumulative count of starts.
-        pad = np.zeros((r, 1), dtype=bool)
-        starts = on & ~np.hstack([pad, on[:, :-1]])
-        run_id = np.cumsum(starts, axis=1) * on
-        col = np.arange(w)
-        best_first = np.zeros(r, dtype=np.int64)
-        best_last = np.full(r, -1, dtype=np.int64)
-        n_runs = int(run_id.max(initial=0))
-        best_len = np.zeros(r, dtype=np.int64)
-        for k in range(1, n_runs + 1):
-            m = run_id == k
-            length = m.sum(axis=1)
-            better = length > best_len
-            if better.any():
-                f = np.argmax(m, axis=1)
-                best_first[better] = f[better]
-                best_last[better] = (f + length - 1)[better]
-                best_len[better] = length[better]
-        return best_first, best_last
+            on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & sub_a | on
+        edges = np.diff(np.pad(on, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+        run_row, run_start = np.nonzero(edges == 1)
+        _, run_stop = np.nonzero(edges == -1)  # same row-major order: pairs with the starts
+        if len(run_row) == 0:
+            return first, last
+        length = run_stop - run_start
+        order = np.lexsort((run_start, -length, run_row))
+        head = order[np.r_[True, run_row[order][1:] != run_row[order][:-1]]]
+        first[rows[run_row[head]]] = run_start[head] + c0
+        last[rows[run_row[head]]] = run_stop[head] - 1 + c0
+        return first, last
 
     def _detect_unorganized(self, cloud: PointCloud) -> Door:
         pts, cols = voxel_grid(cloud.points, self.voxel_size, cloud.colors)

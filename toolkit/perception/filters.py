@@ -28,19 +28,25 @@ def pass_through(points: np.ndarray, field: str = "z", limits: tuple[float, floa
                  negative: bool = False) -> np.ndarray:
     """pcl::PassThrough: keep points whose `field` lies in [limits[0], limits[1]] (inclusive).
 
-    points: (N, 3) metres. field: "x", "y" or "z" (setFilterFieldName). limits: (min, max)
-    in metres (setFilterLimits). negative: keep the points outside instead
-    (setFilterLimitsNegative). Points with a non-finite coordinate are always dropped, as
-    PCL drops NaN points.
-    Returns a boolean mask (N,).
+    points: (N, 3) metres, or an organised image of points (H, W, 3) (NaN where empty),
+    for which the mask keeps the image's shape (PCL's setKeepOrganized). field: "x", "y"
+    or "z" (setFilterFieldName). limits: (min, max) in metres (setFilterLimits). negative:
+    keep the points outside instead (setFilterLimitsNegative). Points with a non-finite
+    coordinate are always dropped, as PCL drops NaN points.
+    Returns a boolean mask (N,) or (H, W).
     """
-    points = _as_points(points)
+    points = np.asarray(points)
+    if points.ndim not in (2, 3) or points.shape[-1] != 3:
+        raise InputError(f"points must have shape (N, 3) or (H, W, 3), got {points.shape}")
     if field not in _FIELDS:
         raise InputError(f"field must be one of x, y, z, got {field!r}")
     lo, hi = float(limits[0]), float(limits[1])
-    value = points[:, _FIELDS[field]]
+    value = points[..., _FIELDS[field]]
     inside = (value >= lo) & (value <= hi)
-    finite = np.isfinite(points).all(axis=1)
+    # The sum of coordinates (metres, far from overflow) is finite iff each is; three strided adds are far cheaper than a
+    # reduction over an axis of length 3.
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(points[..., 0] + points[..., 1] + points[..., 2])
     return finite & (~inside if negative else inside)
 
 

@@ -45,6 +45,23 @@ class HandleCluster:
     pixels: np.ndarray | None
 
 
+def search_box(door: Door, shape: tuple[int, int], margin: float = 0.15) -> tuple[slice, slice]:
+    """Image window (rows, cols slices) of the door's colour region grown by `margin` of its
+    size on each side (at least 16 px): a handle stands at most 15 cm proud, so seen at an
+    angle it projects a little beyond the leaf, never far. The whole image without a region."""
+    h, w = shape
+    if door.region_mask is None or not door.region_mask.any():
+        return slice(0, h), slice(0, w)
+    s = door.stride
+    rows = np.flatnonzero(door.region_mask.any(axis=1))
+    cols = np.flatnonzero(door.region_mask.any(axis=0))
+    r0, r1 = rows[0] * s, (rows[-1] + 1) * s
+    c0, c1 = cols[0] * s, (cols[-1] + 1) * s
+    mr = max(16, int(margin * (r1 - r0)))
+    mc = max(16, int(margin * (c1 - c0)))
+    return slice(max(r0 - mr, 0), min(r1 + mr, h)), slice(max(c0 - mc, 0), min(c1 + mc, w))
+
+
 class HandleExtractor:
     """Handle points of a scan given its Door (see the module docstring).
 
@@ -110,6 +127,14 @@ class HandleExtractor:
     def _organized_component(self, pts_img: np.ndarray, valid: np.ndarray, door: Door) -> np.ndarray:
         """Linear pixel indices of the handle component of an organised scan."""
         h, w = valid.shape
+        box = search_box(door, (h, w))
+        rr, cc = self._component_in(pts_img[box], valid[box], door)
+        return (rr + box[0].start) * w + (cc + box[1].start)
+
+    def _component_in(self, pts_img: np.ndarray, valid: np.ndarray, door: Door) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the handle component inside an image window that holds the door;
+        what touches the window's border is frame or wall, not a handle."""
+        h, w = valid.shape
         height = pts_img.reshape(-1, 3) @ door.plane[:3].astype(np.float32) + np.float32(door.plane[3])
         height = height.reshape(h, w)
         with np.errstate(invalid="ignore"):
@@ -167,13 +192,13 @@ class HandleExtractor:
             # centre is a few centimetres inside them. Edges can be wrong, so a component
             # that fails only this test is kept as a fallback.
             if door.inside(centre, self.edge_margin)[0]:
-                return rr * w + cc
+                return rr, cc
             # Among those, prefer what has depth to it: a handle spans from its mounting to
             # its grip, a casing strip is a flat plateau.
             hh = door.heights(p)
             spread = float(np.percentile(hh, 95) - np.percentile(hh, 5))
             if fallback is None or spread > fallback[0]:
-                fallback = (spread, rr * w + cc)
+                fallback = (spread, (rr, cc))
         if fallback is not None:
             return fallback[1]
         raise NoHandleError("no handle: no cluster of handle points")

@@ -236,12 +236,22 @@ class DoorPipeline:
         t = time.perf_counter()
         if len(cloud) == 0:
             raise InputError("the cloud has no finite points")
-        keep = pass_through(cloud.points, "z", (c.pass_through.z_min, c.pass_through.z_max))
-        if not keep.all():
-            cloud = cloud.select(keep)
+        limits = (c.pass_through.z_min, c.pass_through.z_max)
+        images = None
+        if cloud.is_organized:
+            # On the image form: the organised stages need it anyway, and a scan decoded
+            # from a depth image already has it.
+            images = organized_images(cloud)
+            inside = pass_through(images[0], "z", limits)
+            if np.count_nonzero(inside) != len(cloud):
+                cloud = cloud.select(inside.reshape(-1)[cloud.pixels])
+                images = organized_images(cloud)
+        else:
+            keep = pass_through(cloud.points, "z", limits)
+            if not keep.all():
+                cloud = cloud.select(keep)
         if len(cloud) < c.door.min_door_points // 4:
             raise NoDoorError("no door: too few points in the depth range")
-        images = organized_images(cloud) if cloud.is_organized else None
         t = _lap(timing, "pass_through", t)
         door = self.door_detector.detect(cloud, images)
         t = _lap(timing, "door", t)
