@@ -17,6 +17,12 @@ _FIELDS = {"x": 0, "y": 1, "z": 2}
 PARALLEL_QUERY_MIN = 20000
 
 
+def query_workers(n_points: int) -> int:
+    """cKDTree `workers` for n_points queries: threads only pay off on large sets (starting
+    them costs more than a query of a few thousand points)."""
+    return -1 if n_points > PARALLEL_QUERY_MIN else 1
+
+
 def _as_points(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -101,7 +107,7 @@ def mean_neighbor_distances(points: np.ndarray, mean_k: int) -> np.ndarray:
     # likewise asks for meanK + 1 neighbours and skips the first.
     # Threads pay off only on large clouds; on a handle's few thousand points starting
     # them costs more than the queries.
-    dist, _ = cKDTree(points).query(points, k=k + 1, workers=-1 if len(points) > PARALLEL_QUERY_MIN else 1)
+    dist, _ = cKDTree(points).query(points, k=k + 1, workers=query_workers(len(points)))
     return dist[:, 1:].mean(axis=1)
 
 

@@ -135,8 +135,9 @@ class HandleExtractor:
         """(rows, cols) of the handle component inside an image window that holds the door;
         what touches the window's border is frame or wall, not a handle."""
         h, w = valid.shape
-        height = pts_img.reshape(-1, 3) @ door.plane[:3].astype(np.float32) + np.float32(door.plane[3])
-        height = height.reshape(h, w)
+        a, b, c, d = door.plane.astype(np.float32)
+        # Strided products: the window is a view, and a matrix product would copy it.
+        height = pts_img[..., 0] * a + pts_img[..., 1] * b + pts_img[..., 2] * c + d
         with np.errstate(invalid="ignore"):
             band = valid & (height >= self.min_height) & (height <= self.max_height)
         # The noise floor rises with range: evaluate it only where the fixed floor passed.

@@ -54,9 +54,17 @@ def fit_line_3d_ransac(points: np.ndarray, distance_threshold: float, max_iterat
         ok = n > 0
         return np.concatenate([p0, d / np.where(ok, n, 1.0)[:, None]], axis=1), ok
 
+    thr2 = distance_threshold * distance_threshold
+    sq = np.einsum("ij,ij->i", points, points)
+
     def count(models):
-        return np.array([(point_line_distances(points, m[:3], m[3:]) < distance_threshold).sum()
-                         for m in models])
+        # All hypotheses of the batch at once: |q|² - (q.d)² with q = x - p and unit d,
+        # expanded so that only (B, N) arrays are formed.
+        p, d = models[:, :3], models[:, 3:]
+        pd = np.einsum("ij,ij->i", p, d)
+        t = points @ d.T - pd                          # (N, B): q.d
+        qq = sq[:, None] - 2.0 * (points @ p.T) + np.einsum("ij,ij->i", p, p)
+        return np.count_nonzero(qq - t * t < thr2, axis=0)
 
     model, _, _ = adaptive_ransac(len(points), 2, hypothesize, count, max_iterations,
                                   probability, as_generator(rng))

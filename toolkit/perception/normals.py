@@ -8,6 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
+from .filters import query_workers
 
 _CHUNK = 50000  # points per batch of 3x3 eigen-problems, bounds the gathered (chunk, k, 3) array
 
@@ -52,7 +53,7 @@ def estimate_normals(points: np.ndarray, k: int | None = 30, radius: float | Non
     if k is not None:
         kk = min(int(k), n)
         ub = np.inf if radius is None else float(radius)
-        dist, idx = tree.query(points, k=kk, distance_upper_bound=ub, workers=-1)
+        dist, idx = tree.query(points, k=kk, distance_upper_bound=ub, workers=query_workers(n))
         idx = idx.reshape(n, kk)
         valid = np.isfinite(dist.reshape(n, kk))
         idx = np.where(valid, idx, 0)
@@ -66,7 +67,7 @@ def estimate_normals(points: np.ndarray, k: int | None = 30, radius: float | Non
             ok = cnt >= 3
             normals[sl][ok], curvature[sl][ok] = nrm[ok], curv[ok]
     else:
-        lists = tree.query_ball_point(points, r=float(radius), workers=-1, return_sorted=False)
+        lists = tree.query_ball_point(points, r=float(radius), workers=query_workers(n), return_sorted=False)
         counts = np.fromiter((len(lst) for lst in lists), dtype=np.int64, count=n)
         flat = np.fromiter((j for lst in lists for j in lst), dtype=np.int64, count=int(counts.sum()))
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
