@@ -5,7 +5,8 @@ import pytest
 
 from generators.config import SensorConfig
 from generators.sensor.camera import FAR, NEAR, Intrinsics, depth_from_buffer, look_at, pybullet_view_matrix, to_camera
-from generators.sensor.kinect import apply_kinect_noise, axial_sigma, lateral_sigma_px, projector_shadow
+from generators.sensor.kinect import apply_kinect_noise, projector_shadow
+from toolkit.perception.depth_noise import axial_sigma, depth_noise, disparity_step, lateral_sigma_px
 
 INTR = Intrinsics.from_sensor(SensorConfig())
 
@@ -43,9 +44,19 @@ def test_quantisation_steps(z):
                              np.random.default_rng(0)).astype(float) / 1000.0
     levels = np.unique(out[out > 0])
     steps = np.diff(levels)
-    fb = INTR.fx * cfg.baseline
-    expect = z**2 / (8 * fb)  # ≈ 2.9 mm at 1 m
+    expect = disparity_step(z, INTR.fx, cfg.baseline, cfg.disparity_subpixel)  # ≈ 2.9 mm at 1 m
+    assert expect == pytest.approx(z**2 / (8 * INTR.fx * cfg.baseline))
     assert np.median(steps[:3]) == pytest.approx(expect, rel=0.15)
+
+
+@pytest.mark.parametrize("z", [1.5, 2.0, 3.0])
+def test_pipeline_noise_model_matches_the_generated_noise(z):
+    # The handle stage's noise floor uses depth_noise: on a frontal plane with axial noise
+    # and quantisation on, the measured spread must be what it predicts.
+    cfg = SensorConfig(lateral_noise=False, projector_shadow=False)
+    out = apply_kinect_noise(_plane_depth(z), INTR, cfg, np.random.default_rng(1)).astype(float) / 1000.0
+    core = out[10:-10, 10:-10]
+    assert core.std() == pytest.approx(float(depth_noise(z, INTR.fx, cfg.baseline, cfg.disparity_subpixel)), rel=0.1)
 
 
 def test_range_limits_and_ideal_sensor():

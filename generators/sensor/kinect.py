@@ -1,6 +1,7 @@
 """Kinect v1 depth noise (Nguyen, Izadi, Lovell 2012) applied to an ideal depth image.
 
-Every effect is switched by SensorConfig; with all switches off the output is the ideal
+The noise model itself lives in toolkit.perception.depth_noise, shared with the pipeline's
+thresholds. Every effect is switched by SensorConfig; with all switches off the output is the ideal
 depth rounded to millimetres inside the working range.
 """
 from __future__ import annotations
@@ -8,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from generators.config import SensorConfig
+from toolkit.perception.depth_noise import axial_sigma, lateral_sigma_px
 
 from .camera import Intrinsics
 
@@ -36,19 +38,6 @@ def incidence_angle(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     cos = np.ones_like(dot)
     np.divide(dot, den, out=cos, where=ok)
     return np.arccos(np.clip(cos, 0.0, 1.0))
-
-
-def axial_sigma(z: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """σz (m) of Nguyen et al.: 0.0012 + 0.0019 (z - 0.4)², plus the term beyond 60°."""
-    s = 0.0012 + 0.0019 * (z - 0.4) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        extra = 0.0001 / np.sqrt(np.maximum(z, 1e-6)) * theta**2 / np.maximum(np.pi / 2 - theta, 1e-3) ** 2
-    return s + np.where(theta > np.radians(60), extra, 0.0)
-
-
-def lateral_sigma_px(theta: np.ndarray) -> np.ndarray:
-    """σL (pixels) of Nguyen et al.: 0.8 + 0.035 θ/(π/2 - θ)."""
-    return 0.8 + 0.035 * theta / np.maximum(np.pi / 2 - theta, 1e-3)
 
 
 def projector_shadow(depth: np.ndarray, valid: np.ndarray, fb: float) -> np.ndarray:

@@ -20,6 +20,7 @@ from scipy import ndimage
 from ..cloud import PointCloud
 from ..errors import DoorkitError
 from .clustering import euclidean_cluster_extraction, euclidean_cluster_extraction_organized
+from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
 from .door import Door
 from .filters import statistical_outlier_removal
 from .normals import estimate_normals, organized_normals
@@ -74,8 +75,10 @@ class HandleExtractor:
     edge_margin: metres; candidates closer than this to a door edge are dropped (the
         casing next to the leaf stands 1-2 cm proud too).
     max_depth_change: metres, organised normals do not difference across larger jumps.
-    noise_k: organised scans: a pixel counts as proud only above noise_k times the Kinect's
+    noise_k: organised scans: a pixel counts as proud only above noise_k times the sensor's
         depth noise at its range (axial σ and disparity step), and never below min_height.
+    focal_px, baseline, disparity_subpixel: the depth sensor's focal length (px),
+        projector-camera baseline (m) and disparity resolution (1/px); Kinect v1 defaults.
     max_vertical_extent, max_horizontal_extent: metres; longer components are casing or
         frame parts, not handles (a push bar spans at most ~0.9 m).
     """
@@ -84,7 +87,9 @@ class HandleExtractor:
                  sor_stddev: float = 2.0, cluster_tolerance: float = 0.02, min_cluster_size: int = 30,
                  normal_step: int = 2, normal_k: int = 20, max_depth_change: float = 0.01,
                  edge_margin: float = 0.01, min_peak_height: float = 0.025, noise_k: float = 2.5,
-                 max_vertical_extent: float = 0.5, max_horizontal_extent: float = 1.0):
+                 max_vertical_extent: float = 0.5, max_horizontal_extent: float = 1.0,
+                 focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
+                 disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
         self.min_height = min_height
         self.max_height = max_height
         self.sor_mean_k = sor_mean_k
@@ -99,6 +104,9 @@ class HandleExtractor:
         self.noise_k = noise_k
         self.max_vertical_extent = max_vertical_extent
         self.max_horizontal_extent = max_horizontal_extent
+        self.focal_px = focal_px
+        self.baseline = baseline
+        self.disparity_subpixel = disparity_subpixel
 
     def candidates(self, cloud: PointCloud, door: Door) -> np.ndarray:
         """Indices (M,) into cloud of the points in the height band inside the outline."""
@@ -118,11 +126,10 @@ class HandleExtractor:
 
     def noise_floor(self, z: np.ndarray) -> np.ndarray:
         """Height (m) a pixel at depth z (m) must exceed to count as proud of the door:
-        noise_k times the Kinect's depth noise there (Nguyen et al. axial σ combined with
-        the 1/8-pixel disparity step of a 7.5 cm baseline at f = 580 px), at least min_height."""
-        sigma = 0.0012 + 0.0019 * (z - 0.4) ** 2
-        step = z * z / (8.0 * 580.0 * 0.075)
-        return np.maximum(self.min_height, self.noise_k * np.sqrt(sigma * sigma + step * step / 12.0))
+        noise_k times the sensor's depth noise there (depth_noise: axial σ and disparity
+        step of focal_px, baseline, disparity_subpixel), at least min_height."""
+        noise = depth_noise(z, self.focal_px, self.baseline, self.disparity_subpixel)
+        return np.maximum(self.min_height, self.noise_k * noise)
 
     def _organized_component(self, pts_img: np.ndarray, valid: np.ndarray, door: Door) -> np.ndarray:
         """Linear pixel indices of the handle component of an organised scan."""
