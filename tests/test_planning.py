@@ -11,7 +11,7 @@ from generators.scene.spec import sample_scene
 from generators.scene.urdf import build_scene_model
 from generators.sensor.camera import Intrinsics, invert, look_at
 from toolkit.errors import ConfigError, InputError
-from toolkit.planning import arcs
+from toolkit.planning import arcs, look
 from toolkit.planning.grasp_pattern import GraspPattern
 from toolkit.planning.htn import Plan, PlanningError, format_plan, plan_from_record, plan_open_door
 from toolkit.planning.perception_input import DoorPercept
@@ -339,3 +339,77 @@ def test_push_contact_is_in_from_the_latch_edge():
     r_contact = arcs.radius(rep["tcp_position"], hinge, swing["axis"])
     r_grasp = arcs.radius(gt["grasp_point"], hinge, swing["axis"])
     assert np.isclose(r_grasp - r_contact, 0.12, atol=0.02)
+
+
+# --- second look ---------------------------------------------------------------------------
+
+def _base_camera_mount() -> np.ndarray:
+    """T_base_camera like the robot's mast Kinect: 5 cm ahead of the base centre, 22 cm to
+    its left, 1.3 m up, looking along the base's x and 15 deg down."""
+    T = look_at(np.array([0.05, 0.22, 1.3]), np.array([1.05, 0.22, 1.3 - math.tan(math.radians(15.0))]))
+    return T
+
+
+def _camera_at(base_xy_yaw) -> np.ndarray:
+    x, y, yaw = base_xy_yaw
+    T_wb = np.eye(4)
+    T_wb[:3, :3] = [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
+    T_wb[:2, 3] = x, y
+    return T_wb @ _base_camera_mount()
+
+
+def _tilted(record: dict, T_wc: np.ndarray, degrees: float) -> dict:
+    """The record with its hinge axis turned `degrees` about the door normal (camera frame)."""
+    R = arcs.rotation_matrix(np.asarray(record["door_plane_normal"], float), math.radians(degrees))
+    return {**record, "door_axis_direction": (R @ np.asarray(record["door_axis_direction"], float)).tolist()}
+
+
+@pytest.mark.parametrize("htype", TYPES)
+def test_true_hinge_axes_are_credible_and_wrong_fits_are_not(htype):
+    gt, view, T_wc = _view(htype, "push", "right")
+    up = T_wc[:3, :3].T @ UP
+    rec = {**view, "status": "ok"}
+    assert look.hinge_credible(rec, up)
+    assert not look.hinge_credible(_tilted(rec, T_wc, 6.0), up)
+    # An edge fitted in the middle of the leaf: the axis far too near the handle.
+    g, a = np.asarray(view["grasp_point"]), np.asarray(view["door_axis_point"])
+    assert not look.hinge_credible({**rec, "door_axis_point": (g + 0.45 * (a - g)).tolist()}, up)
+    assert not look.hinge_credible({**rec, "status": "no_handle"}, up)
+
+
+@pytest.mark.parametrize("htype", ["lever", "push_bar"])
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_look_pose_faces_the_leaf_from_the_look_distance(htype, side):
+    gt, view, T_wc = _view(htype, "push", side)
+    pose = look.look_base_pose({**view, "status": "ok"}, T_wc, _base_camera_mount())
+    cam = _camera_at(pose)
+    n = np.asarray(gt["door_plane_normal"])
+    p = cam[:3, 3] - np.asarray(gt["door_plane_point"])
+    assert np.isclose(p @ n, look.LOOK_DISTANCE, atol=1e-6)
+    # The optical axis points at the door, horizontally along its normal.
+    z = cam[:3, 2].copy()
+    z[2] = 0.0
+    assert np.dot(z / np.linalg.norm(z), -n) > 1 - 1e-9
+    # Laterally: a handle's leaf middle lies toward the hinge; a push bar is the middle.
+    lateral = np.cross(UP, n)  # the robot's right
+    shift = float((cam[:3, 3] - np.asarray(gt["grasp_point"])) @ lateral)
+    want = 0.0 if htype == "push_bar" else (look.HANDLE_TO_DOOR_MIDDLE if side == "right" else -look.HANDLE_TO_DOOR_MIDDLE)
+    assert np.isclose(shift, want, atol=1e-6)
+    assert look.look_base_pose({"status": "no_door", "door_plane_normal": None}, T_wc, _base_camera_mount()) is None
+
+
+def test_merged_looks_take_the_credible_hinge_into_the_closer_frame():
+    gt, view1, T1 = _view("knob", "push", "left")
+    T2 = look_at(np.array([-0.1, -1.15, 1.3]), gt["grasp_point"])
+    view2 = view_ground_truth(gt, T2, INTR, "s0", "push")
+    rec1, rec2 = {**view1, "status": "ok"}, {**view2, "status": "ok"}
+    merged, how = look.merge_looks(rec1, T1, _tilted(rec2, T2, 15.0), T2)
+    assert "first look" in how
+    for k in ("door_axis_point", "door_axis_direction", "grasp_point"):
+        assert np.allclose(merged[k], view2[k], atol=1e-9), k
+    merged, how = look.merge_looks(rec1, T1, rec2, T2)
+    assert how == "closer look" and np.allclose(merged["grasp_point"], view2["grasp_point"])
+    # The closer look saw no handle: the first look's record, in the closer camera's frame.
+    merged, _ = look.merge_looks(rec1, T1, {"status": "no_handle", "type": None, "grasp_point": None}, T2)
+    for k in ("grasp_point", "rotation_center", "door_plane_normal", "finger_points"):
+        assert np.allclose(merged[k], view2[k], atol=1e-9), k

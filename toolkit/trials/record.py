@@ -1,6 +1,7 @@
 """The trial MCAP: scan, perception, plan, paths, robot and door motion, forces, events, outcome.
 
-Topics (log time = simulated time in ns after TRIAL_T0_NS; the scan is at TRIAL_T0_NS):
+Topics (log time = simulated time in ns after TRIAL_T0_NS; the scan, perception and plan at
+the time of the scan the plan came from):
 - /camera/depth, /camera/rgb (foxglove.RawImage 16UC1 mm / rgb8), /camera/calibration
   (foxglove.CameraCalibration), frame "kinect_optical";
 - /perception (JSON: the camera-frame recognition or ground-truth record), /plan (JSON: the
@@ -146,6 +147,8 @@ def _write(w: _Writer, r) -> None:
         w.w.add_attachment(create_time=0, log_time=t0, name=f"meshes/{name}", media_type="model/obj",
                            data=text.encode())
     scan = r.scan
+    # The scan the plan came from: the second look's, taken after the base drove up.
+    ts = t_ns(float(scan.get("t", 0.0))) if scan else t0
     if scan:
         depth, rgb, K = scan["depth_mm"], scan["rgb"], np.asarray(scan["K"])
         h, wd = depth.shape
@@ -153,19 +156,19 @@ def _write(w: _Writer, r) -> None:
                                       ("/camera/rgb", rgb, "rgb8", 3 * wd)):
             msg = RawImage(frame_id=CAMERA_FRAME, width=wd, height=h, encoding=enc, step=step,
                            data=np.ascontiguousarray(img).tobytes())
-            _stamp(msg, t0)
-            w.proto(topic, msg, t0)
+            _stamp(msg, ts)
+            w.proto(topic, msg, ts)
         cal = CameraCalibration(frame_id=CAMERA_FRAME, width=wd, height=h, distortion_model="plumb_bob",
                                 D=[0.0] * 5, K=K.reshape(-1).tolist(), R=np.eye(3).reshape(-1).tolist(),
                                 P=np.hstack([K, np.zeros((3, 1))]).reshape(-1).tolist())
-        _stamp(cal, t0)
-        w.proto("/camera/calibration", cal, t0)
-        w.proto("/camera/tf", _tf(WORLD, CAMERA_FRAME, np.asarray(scan["T_world_camera"]), t0), t0)
-        w.json("/camera/pose", {"T_world_camera": scan["T_world_camera"], "K": K}, t0)
+        _stamp(cal, ts)
+        w.proto("/camera/calibration", cal, ts)
+        w.proto("/camera/tf", _tf(WORLD, CAMERA_FRAME, np.asarray(scan["T_world_camera"]), ts), ts)
+        w.json("/camera/pose", {"T_world_camera": scan["T_world_camera"], "K": K}, ts)
     if r.record is not None:
-        w.json("/perception", r.record, t0)
+        w.json("/perception", r.record, ts)
     if r.plan is not None:
-        w.json("/plan", r.plan, t0)
+        w.json("/plan", r.plan, ts)
     paths = {"planned": {k: np.asarray(v) for k, v in r.planned_paths.items()},
              "executed": r.executed_path if r.executed_path is not None else np.zeros((0, 3))}
     w.json("/paths", paths, t0)

@@ -27,6 +27,7 @@ from generators.scene.world import connect, load_scene
 from generators.sensor.camera import Intrinsics, in_view
 from generators.sensor.kinect import apply_kinect_noise
 from toolkit.io.mcap_scan import depth_to_cloud
+from toolkit.planning import look
 from toolkit.planning.htn import PlanningConfig, PlanningError, plan_from_record
 from toolkit.robot.kinematics import Robot
 
@@ -196,12 +197,14 @@ def _hdist(a, b, d) -> float | None:
 
 def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, seed: int = 0,
               time_limit: float = 90.0, hold: str = "constraint", spec: SceneSpec | None = None,
-              dataset_config: DatasetConfig | None = None) -> TrialResult:
+              dataset_config: DatasetConfig | None = None, second_look: bool = True) -> TrialResult:
     """Run one trial on scene `scene_id` of the dataset (or on `spec` when given).
 
     oracle: plan from the ground truth of the scan's camera pose instead of perception.
     time_limit: simulated seconds for the execution. hold: 'contact' (friction grasp) or
     'constraint' (contact-gated fixed hand-handle constraint; recorded in the result).
+    second_look: with perception, drive closer and scan again before planning (see
+    `_second_look`); the oracle plans from the start.
     """
     wall0 = time.perf_counter()
     spec = spec if spec is not None else load_scene_spec(dataset_dir, scene_id)
@@ -223,38 +226,41 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
         res.robot_urdf = Path(robot.urdf_path).read_text()
         res.robot_joint_names = list(robot.joint_names)
         res.scene_urdf, res.scene_meshes = model.urdf, model.meshes
-        T_world_base = robot.link_pose("base_link")
-        res.T_world_base = T_world_base
         robot.hold()
 
-        # --- scan ---------------------------------------------------------------------
-        T_wc = robot.camera_pose()
-        rgb, depth, _labels = scene.render(T_wc, intr)
-        depth_mm = apply_kinect_noise(depth, intr, cfg.sensor, np.random.default_rng([seed, spec.index, 11]))
-        res.scan = {"depth_mm": depth_mm, "rgb": rgb, "K": intr.K, "T_world_camera": T_wc}
+        # --- scan, and a second, closer look --------------------------------------------
         scan_id = f"{spec.scene_id}_trial{seed}"
+        ex = Executor(robot, scene, mech, robot.link_pose("base_link"), time_limit=time_limit, hold=hold,
+                      on_sample=res.samples.append)
+        res.scan = _scan(scene, robot, intr, cfg, np.random.default_rng([seed, spec.index, 11]), ex.t)
+        if oracle:
+            record = None
+            res.perception_status = "oracle"
+        else:
+            record = _perceive(res, res.scan, intr, scan_id)
+            ex.log("look", f"scan from the start: {record['status']} {record.get('type')}")
+            if second_look:
+                record = _second_look(ex, record, res, scene, intr, cfg,
+                                      np.random.default_rng([seed, spec.index, 11, 1]), scan_id)
+            res.perception_status = record["status"]
+        T_world_base = robot.link_pose("base_link")
+        res.T_world_base = T_world_base
+        ex.T = T_world_base
+        T_wc = np.asarray(res.scan["T_world_camera"])
         gt = view_ground_truth(world_ground_truth(model, spec.handle["alpha"]), T_wc, intr, scan_id,
                                spec.door["opening"])
-        t0 = time.perf_counter()
         if oracle:
             record = gt
-            res.perception_status = "oracle"
-            res.detected_type = gt["type"]
-        else:
-            rec = _pipeline().run(depth_to_cloud(depth_mm, intr.K, rgb))
-            record = rec.to_json(scan_id)
-            res.perception_status = rec.status
-            res.detected_type = rec.type
-        res.perception_time = time.perf_counter() - t0
         res.record = record
+        res.detected_type = record.get("type")
         if not oracle:
             res.grasp_error = _dist(record.get("grasp_point"), gt["grasp_point"])
             res.rotation_center_error = _dist(record.get("rotation_center"), gt["rotation_center"])
             res.axis_error = _hdist(record.get("door_axis_point"), gt["door_axis_point"], gt["door_axis_direction"])
         if res.perception_status not in ("ok", "oracle") or record.get("grasp_point") is None:
-            return _fail(res, "no_detection", f"perception: {res.perception_status}", wall0)
+            return _fail(res, "no_detection", f"perception: {res.perception_status}", wall0, ex)
         if res.detected_type != res.handle_type:
-            return _fail(res, "wrong_type", f"detected {res.detected_type}, is {res.handle_type}", wall0)
+            return _fail(res, "wrong_type", f"detected {res.detected_type}, is {res.handle_type}", wall0, ex)
 
         # --- plan ---------------------------------------------------------------------
         T_base_camera = np.linalg.solve(T_world_base, T_wc)
@@ -263,13 +269,11 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
                                     PlanningConfig(passable_angle_deg=PLAN_PASSABLE_DEG,
                                                    pull_swing_angle_deg=PLAN_PASSABLE_DEG))
         except (PlanningError, ValueError, KeyError) as e:
-            return _fail(res, "plan_failed", str(e), wall0)
+            return _fail(res, "plan_failed", str(e), wall0, ex)
         res.plan = plan.to_json()
         res.plan_steps = plan.names
 
         # --- execute ------------------------------------------------------------------
-        ex = Executor(robot, scene, mech, T_world_base, time_limit=time_limit, hold=hold,
-                      on_sample=res.samples.append)
         cause, message = None, ""
         try:
             ex.run(plan)
@@ -306,6 +310,54 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
         pb.disconnect(client)
 
 
+def _scan(scene, robot: Robot, intr: Intrinsics, cfg: DatasetConfig, rng: np.random.Generator,
+          t: float) -> dict[str, Any]:
+    """One Kinect scan from the robot's camera as it stands: depth (mm, noisy), colour,
+    intrinsics, the camera pose in the world from the robot's kinematics, sim time t (s)."""
+    T_wc = robot.camera_pose()
+    rgb, depth, _labels = scene.render(T_wc, intr)
+    depth_mm = apply_kinect_noise(depth, intr, cfg.sensor, rng)
+    return {"depth_mm": depth_mm, "rgb": rgb, "K": intr.K, "T_world_camera": T_wc, "t": t}
+
+
+def _perceive(res: TrialResult, scan: dict[str, Any], intr: Intrinsics, scan_id: str) -> dict[str, Any]:
+    """The perception pipeline's record of a scan (camera optical frame); its wall time is
+    added to res.perception_time."""
+    t0 = time.perf_counter()
+    record = _pipeline().run(depth_to_cloud(scan["depth_mm"], intr.K, scan["rgb"])).to_json(scan_id)
+    res.perception_time += time.perf_counter() - t0
+    return record
+
+
+def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, intr: Intrinsics,
+                 cfg: DatasetConfig, rng: np.random.Generator, scan_id: str) -> dict[str, Any]:
+    """Drive the base (arm stowed) to look.look_base_pose in front of the perceived door,
+    scan again, and merge both looks (look.merge_looks); res.scan becomes the closer
+    scan. Returns the merged record, in the closer scan's camera frame. Without a door
+    plane in the first look, or when the base cannot get there, the first record stays."""
+    robot = ex.robot
+    T_w1 = np.asarray(res.scan["T_world_camera"])
+    T_base_camera = np.linalg.solve(robot.link_pose("base_link"), T_w1)
+    pose = look.look_base_pose(first, T_w1, T_base_camera)
+    if pose is None:
+        ex.log("look", "no door plane in the first look: no second look")
+        return first
+    q = ex.q_cmd.copy()
+    q[robot.base_q] = pose
+    ex.step_name = "look"
+    try:
+        ex.move_to(q, settle=0.3)
+    except ExecutionFailure as e:
+        ex.log("look", f"no second look: {e}")
+        return first
+    scan = _scan(scene, robot, intr, cfg, rng, ex.t)
+    second = _perceive(res, scan, intr, scan_id)
+    merged, how = look.merge_looks(first, T_w1, second, scan["T_world_camera"])
+    ex.log("look", f"closer scan: {second['status']} {second.get('type')}; planning from: {how}")
+    res.scan = scan
+    return merged
+
+
 def _torn(scene, mech, ex) -> str:
     """A scene joint pushed past its limit (the simulation's sign of a torn part), or ''."""
     for name in ("hinge", "handle_joint"):
@@ -322,8 +374,12 @@ def _torn(scene, mech, ex) -> str:
     return ""
 
 
-def _fail(res: TrialResult, cause: str, message: str, wall0: float) -> TrialResult:
+def _fail(res: TrialResult, cause: str, message: str, wall0: float, ex: Executor | None = None) -> TrialResult:
     assert cause in CAUSES
     res.cause, res.message, res.success = cause, message, False
+    if ex is not None:
+        ex.log("failure", message, cause=cause)
+        res.events = [{"t": e.t, "kind": e.kind, "message": e.message, **e.data} for e in ex.events]
+        res.sim_time = ex.t
     res.wall_time = time.perf_counter() - wall0
     return res
