@@ -71,6 +71,27 @@ def test_push_keeps_the_base_in_front_of_the_wall():
     assert ys and max(ys) <= r.spec["door"]["recess"] - WALL_CLEARANCE + 0.03
 
 
+def test_perception_trial_plans_from_a_closer_second_look():
+    """With perception in the loop the robot drives up and scans again before planning: the
+    plan's scan is taken about LOOK_DISTANCE in front of the door, facing it, nearer than
+    the start, and the handle it saw is where the ground truth has it."""
+    from generators.groundtruth import world_ground_truth
+    from generators.scene.urdf import build_scene_model
+    from toolkit.planning.look import LOOK_DISTANCE
+    spec = _find("knob")
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=CFG, time_limit=20.0)
+    gt = world_ground_truth(build_scene_model(spec), spec.handle["alpha"])
+    n = np.asarray(gt["door_plane_normal"])
+    T_wc = np.asarray(r.scan["T_world_camera"])
+    d = float((T_wc[:3, 3] - np.asarray(gt["door_plane_point"])) @ n)
+    assert abs(d - LOOK_DISTANCE) < 0.05
+    assert d < -r.start_pose[1] - 0.05  # nearer the wall (y = 0) than the start
+    z = T_wc[:3, 2] - T_wc[2, 2] * np.array([0.0, 0.0, 1.0])
+    assert np.dot(z / np.linalg.norm(z), -n) > np.cos(np.radians(3.0))
+    assert r.scan["t"] > 0 and any(e["kind"] == "look" and "closer scan" in e["message"] for e in r.events)
+    assert r.detected_type == "knob" and r.grasp_error is not None and r.grasp_error < 0.015
+
+
 def test_failure_causes_are_from_the_taxonomy():
     assert set(CAUSES) == {"no_detection", "wrong_type", "plan_failed", "ik_failed", "slipped",
                            "latch_not_freed", "collision", "timeout"}
