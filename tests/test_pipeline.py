@@ -43,6 +43,103 @@ def test_hinge_edges_on_a_synthetic_door():
         assert d < 0.006
 
 
+def test_handle_touching_the_casing_is_cut_at_the_leaf_edge():
+    # A push bar whose latch housing reaches the leaf's edge, where a casing strip 1.5 cm
+    # proud runs the full image height: one connected piece, frame-like as a whole.
+    from toolkit.perception.handle import HandleExtractor
+    h, w, f, z, x0, hw = 480, 640, 580.0, 1.5, 0.05, 0.4
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - x0) <= hw
+    casing = ~leaf & (np.abs(x - x0) <= hw + 0.05)
+    bar = leaf & (x >= -0.25) & (x <= x0 + hw) & (np.abs(y - 0.1) <= 0.025)
+    depth = np.where(leaf, z, z + 0.02)
+    depth = np.where(casing, z - 0.015, depth)
+    # The housing's rounded end falls from 6 cm to the casing's 1.5 cm over its last 3 cm,
+    # so the bar, the housing and the casing are one surface for the 3-D clustering too.
+    proud = 0.06 - np.clip((x - (x0 + hw - 0.03)) / 0.03, 0.0, 1.0) * 0.045
+    depth = np.where(bar, z - proud, depth)
+    # Rays through the same pixels: points at their depth along each pixel's ray.
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
+    col = np.where(bar[..., None], [60, 60, 60], col).reshape(-1, 3)
+    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    door = DoorDetector().detect(cloud)
+    handle = HandleExtractor(min_cluster_size=20).extract(cloud, door, cloud.organized_images())
+    hx, hy = handle.points[:, 0], handle.points[:, 1]
+    bar_x = (-0.25 * (z - 0.06) / z, (x0 + hw) * (z - 0.06) / z)  # the bar's points are nearer
+    assert np.ptp(hy) < 0.06 and abs(np.median(hy) - 0.1 * (z - 0.06) / z) < 0.01
+    assert hx.min() > bar_x[0] - 0.01 and hx.max() < bar_x[1] + 0.005
+    assert np.median(handle.heights) == pytest.approx(0.06, abs=0.005)
+    assert len(handle.points) > 0.5 * bar.sum()
+
+
+def _push_bar_scene(latch_left=True, left_edge=-0.42, right_edge=0.42, z=1.5, step=0.003, seed=0):
+    """A fronto-parallel door (plane z = 1.5 m, camera frame) with a push bar 7 cm proud:
+    bar 3 cm tall from x = -0.25 to 0.25 m at y = 0.1, end housings 7 cm tall centred on
+    its ends, the latch one 16 cm long, the hinge one 7 cm. Returns the Door, the bar and
+    hinge-housing points (a cluster that lost the latch housing) and all proud points
+    inside the door's edges with their heights."""
+    from toolkit.perception.door import Door, Edge
+    rng = np.random.default_rng(seed)
+    x, y = np.meshgrid(np.arange(-0.5, 0.5, step), np.arange(0.0, 0.2, step))
+    x, y = x.ravel(), y.ravel()
+    w_left, w_right = (0.16, 0.07) if latch_left else (0.07, 0.16)
+    bar = (np.abs(x) <= 0.25) & (np.abs(y - 0.1) <= 0.015)
+    left = (np.abs(x + 0.25) <= w_left / 2) & (np.abs(y - 0.1) <= 0.035)
+    right = (np.abs(x - 0.25) <= w_right / 2) & (np.abs(y - 0.1) <= 0.035)
+    proud = bar | left | right
+    heights = 0.07 + rng.normal(0.0, 0.002, proud.sum())
+    pts = np.column_stack([x[proud], y[proud], z - heights])
+    up = np.array([0.0, -1.0, 0.0])
+    edges = [Edge(np.array([ex, 0.0, z]), up.copy(), np.zeros((0, 3))) for ex in (left_edge, right_edge)]
+    outline = np.array([[left_edge, -1, z], [right_edge, -1, z], [right_edge, 1, z], [left_edge, 1, z]], float)
+    door = Door(np.array([0.0, 0.0, -1.0, z]), np.zeros((1, 3)), outline, None, 1, *edges)
+    inside = door.inside(pts, 0.01)
+    hinge_housing = right[proud] if latch_left else left[proud]
+    cluster = pts[(bar[proud] | hinge_housing) & inside]
+    return door, up, cluster, pts[inside], heights[inside]
+
+
+@pytest.mark.parametrize("latch_left", [True, False])
+def test_push_bar_hinge_from_both_housings_in_the_band(latch_left):
+    # The cluster lost the latch housing; the band along the bar still measures both.
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, near, heights = _push_bar_scene(latch_left)
+    cub = handle_frame(cluster, door.normal, up)
+    expected = "right" if latch_left else "left"
+    assert hs.push_bar_hinge(door, up, cub, cluster, near, heights) == expected
+    # The cluster alone shows only the hinge housing: its width (7 cm) names it too.
+    assert hs.push_bar_hinge_in_cluster(cub, cluster) == expected
+
+
+def test_push_bar_hinge_ignores_a_housing_cut_by_the_door_edge():
+    # The leaf's left edge cuts the 16 cm latch housing down to 7 cm, as long as the hinge
+    # housing: only the housing the door goes on past is measured, and it is short.
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, near, heights = _push_bar_scene(True, left_edge=-0.25)
+    cub = handle_frame(cluster, door.normal, up)
+    assert hs.push_bar_hinge(door, up, cub, cluster, near, heights) == "right"
+    # Cut on the image border instead: the same.
+    door, up, cluster, near, heights = _push_bar_scene(True)
+    keep = near[:, 0] > -0.26
+    border = near[keep][:, 0] < -0.255
+    assert hs.push_bar_hinge(door, up, cub, cluster, near[keep], heights[keep], border) == "right"
+
+
+def test_push_bar_hinge_without_housings_is_undecided():
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, near, heights = _push_bar_scene(True)
+    bar = np.abs(near[:, 1] - 0.1) <= 0.015
+    bar &= np.abs(near[:, 0]) <= 0.2
+    cub = handle_frame(near[bar], door.normal, up)
+    assert hs.push_bar_hinge(door, up, cub, near[bar], near[bar], heights[bar]) is None
+
+
 def test_alpha_is_enforced():
     assert check_alpha(0.3) == 0.3
     for bad in (0.2, 0.5, 0.1, 0.7):

@@ -78,7 +78,13 @@ class Door:
     def inside(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) bool: the projection of points (N, 3) lies inside the outline and at least
         `margin` metres inside both vertical edges (those that were found)."""
-        ok = self.within_outline(points)
+        return self.within_outline(points) & self.between_edges(points, margin)
+
+    def between_edges(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """(N,) bool: points (N, 3) lie at least `margin` metres inside both vertical edges
+        (those found and not clipped by the image border), measured in the door plane."""
+        points = np.asarray(points, dtype=np.float64)
+        ok = np.ones(len(points), dtype=bool)
         for edge, sign in ((self.left, 1.0), (self.right, -1.0)):
             if edge is not None and not edge.clipped:
                 ok &= sign * ((points - edge.point) @ self.across(edge)) > margin

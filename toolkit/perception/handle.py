@@ -131,6 +131,50 @@ class HandleExtractor:
         noise = depth_noise(z, self.focal_px, self.baseline, self.disparity_subpixel)
         return np.maximum(self.min_height, self.noise_k * noise)
 
+    def _reaches_out(self, rr, cc, pts_img, shape) -> bool:
+        """True for a piece that touches the window's border (the handle is in view: that
+        is frame or wall) or is longer than a handle can be."""
+        h, w = shape
+        if rr.min() == 0 or cc.min() == 0 or rr.max() == h - 1 or cc.max() == w - 1:
+            return True
+        p = pts_img[rr, cc]
+        return bool(np.ptp(p[:, 1]) > self.max_vertical_extent or np.ptp(p[:, 0]) > self.max_horizontal_extent)
+
+    def _split_piece(self, pts_img, sl, mask, size) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Clusters (rows, cols) of one 8-connected piece (mask over the window slice sl):
+        the piece itself when small, else its 3-D gated clusters."""
+        if size < SMALL_PIECE:
+            rr, cc = np.nonzero(mask)
+            return [(rr + sl[0].start, cc + sl[1].start)]
+        crop = pts_img[sl].astype(np.float64)
+        cw = sl[1].stop - sl[1].start
+        out = []
+        for cl in euclidean_cluster_extraction_organized(crop, mask, self.cluster_tolerance, self.min_cluster_size):
+            rr, cc = np.divmod(cl, cw)
+            out.append((rr + sl[0].start, cc + sl[1].start))
+        return out
+
+    def _trim_to_leaf(self, rr, cc, pts_img, height, door: Door) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The clusters of a piece left once its pixels outside the leaf's edges (and within
+        edge_margin of them) are dropped; none when no edge was found."""
+        if (door.left is None or door.left.clipped) and (door.right is None or door.right.clipped):
+            return []
+        keep = door.between_edges(pts_img[rr, cc].astype(np.float64), self.edge_margin)
+        rr, cc = rr[keep], cc[keep]
+        if len(rr) < self.min_cluster_size:
+            return []
+        sl = (slice(rr.min(), rr.max() + 1), slice(cc.min(), cc.max() + 1))
+        mask = np.zeros((sl[0].stop - sl[0].start, sl[1].stop - sl[1].start), dtype=bool)
+        mask[rr - sl[0].start, cc - sl[1].start] = True
+        parts, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(parts.ravel())
+        out = []
+        for lab in np.flatnonzero(sizes[1:] >= self.min_cluster_size) + 1:
+            piece = parts == lab
+            if np.nanmax(height[sl][piece]) >= self.min_peak_height:
+                out += self._split_piece(pts_img, sl, piece, int(sizes[lab]))
+        return out
+
     def _organized_component(self, pts_img: np.ndarray, valid: np.ndarray, door: Door) -> np.ndarray:
         """Linear pixel indices of the handle component of an organised scan."""
         h, w = valid.shape
@@ -170,27 +214,31 @@ class HandleExtractor:
             mask = pieces[sl] == lab
             if np.nanmax(height[sl][mask]) < self.min_peak_height:
                 continue  # no part of it stands out far enough to be a handle
-            if sizes[big[lab - 1]] < SMALL_PIECE:
-                rr, cc = np.nonzero(mask)
-                clusters.append((rr + sl[0].start, cc + sl[1].start))
-                continue
-            crop = pts_img[sl].astype(np.float64)
-            cw = sl[1].stop - sl[1].start
-            for cl in euclidean_cluster_extraction_organized(crop, mask, self.cluster_tolerance,
-                                                             self.min_cluster_size):
-                rr, cc = np.divmod(cl, cw)
-                clusters.append((rr + sl[0].start, cc + sl[1].start))
+            clusters += self._split_piece(pts_img, sl, mask, int(sizes[big[lab - 1]]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        clusters.sort(key=lambda rc: -len(rc[0]))
+        found = self._select(clusters, pts_img, door)
+        if found is None:
+            # A push bar's housing or a handle near the edge can touch the casing beside
+            # the leaf, which runs to the image border: cut such pieces at the leaf's
+            # edges and look again (only now: a cut casing strip must not outbid a handle).
+            cut = []
+            for rr, cc in clusters:
+                if self._reaches_out(rr, cc, pts_img, (h, w)):
+                    cut += self._trim_to_leaf(rr, cc, pts_img, height, door)
+            found = self._select(cut, pts_img, door)
+        if found is None:
+            raise NoHandleError("no handle: no cluster of handle points")
+        return found
+
+    def _select(self, clusters, pts_img, door: Door) -> tuple[np.ndarray, np.ndarray] | None:
+        """The handle among candidate clusters ((rows, cols) in the window), or None."""
+        clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
         fallback = None
         for rr, cc in clusters:
-            # The handle is in view: what touches the image border is frame or wall.
-            if rr.min() == 0 or cc.min() == 0 or rr.max() == h - 1 or cc.max() == w - 1:
+            if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
                 continue
             p = pts_img[rr, cc].astype(np.float64)
-            if np.ptp(p[:, 1]) > self.max_vertical_extent or np.ptp(p[:, 0]) > self.max_horizontal_extent:
-                continue
             if np.percentile(door.heights(p), 95) < self.min_peak_height:
                 continue
             centre = p.mean(axis=0, keepdims=True)
@@ -207,9 +255,7 @@ class HandleExtractor:
             spread = float(np.percentile(hh, 95) - np.percentile(hh, 5))
             if fallback is None or spread > fallback[0]:
                 fallback = (spread, (rr, cc))
-        if fallback is not None:
-            return fallback[1]
-        raise NoHandleError("no handle: no cluster of handle points")
+        return None if fallback is None else fallback[1]
 
     def extract(self, cloud: PointCloud, door: Door, images=None) -> HandleCluster:
         """The handle cluster. images: organized_images(cloud) for organised clouds.
