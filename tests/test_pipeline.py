@@ -116,17 +116,17 @@ def test_push_bar_hinge_from_both_housings_in_the_band(latch_left):
 
 
 def test_push_bar_hinge_ignores_a_housing_cut_by_the_door_edge():
-    # The leaf's left edge cuts the 16 cm latch housing down to 7 cm, as long as the hinge
-    # housing: only the housing the door goes on past is measured, and it is short.
+    # The leaf's left edge cuts the 16 cm latch housing down to 5.5 cm, shorter than the
+    # 7 cm hinge housing: only the housing the door goes on past is measured.
     from toolkit.recognition import hinge_side as hs
     from toolkit.recognition.parameters import handle_frame
-    door, up, cluster, near, heights = _push_bar_scene(True, left_edge=-0.25)
+    door, up, cluster, near, heights = _push_bar_scene(True, left_edge=-0.235)
     cub = handle_frame(cluster, door.normal, up)
     assert hs.push_bar_hinge(door, up, cub, cluster, near, heights) == "right"
     # Cut on the image border instead: the same.
     door, up, cluster, near, heights = _push_bar_scene(True)
-    keep = near[:, 0] > -0.26
-    border = near[keep][:, 0] < -0.255
+    keep = near[:, 0] > -0.225
+    border = near[keep][:, 0] < -0.22
     assert hs.push_bar_hinge(door, up, cub, cluster, near[keep], heights[keep], border) == "right"
 
 

@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ..cloud import PointCloud
 from ..errors import ConfigError, DoorkitError, InputError
 from ..planning.grasp_way import finger_points
+from ..recognition import hinge_side as hs
 from ..recognition.library import VFHLibrary
 from ..recognition.matcher import UNKNOWN
 from ..recognition.parameters import (ALPHA_RANGE, PaperRule, TemplateRule, handle_frame, to_template)
@@ -152,7 +153,8 @@ def load_pipeline_config(path: str | Path | None = None) -> PipelineConfig:
 class Observation:
     """Everything measured on a scan before classification. door, handle: the stages'
     outputs; cuboid: the handle frame (axis 1 toward image-right or up; re-signed toward
-    the hinge later); descriptor (308,); features (F,)."""
+    the hinge later); descriptor (308,); features (F,); cloud: the scan in the depth range
+    (the push-bar hinge rule looks at points the handle cluster left out), or None."""
 
     door: Door
     handle: HandleCluster
@@ -160,6 +162,7 @@ class Observation:
     descriptor: np.ndarray
     features: np.ndarray
     up: np.ndarray
+    cloud: PointCloud | None = None
 
 
 @dataclass
@@ -267,7 +270,7 @@ class DoorPipeline:
         size = vfh(pts, nrm, size_component=True)[F4]
         feats = combined_features(desc, size, cub.extents, handle.heights)
         _lap(timing, "features", t)
-        return Observation(door, handle, cub, desc, feats, up)
+        return Observation(door, handle, cub, desc, feats, up, cloud)
 
     @staticmethod
     def _up(door: Door) -> np.ndarray:
@@ -324,17 +327,44 @@ class DoorPipeline:
     def hinge_side(self, obs: Observation, handle_type: str) -> tuple[str, Any]:
         """('left' | 'right', hinge Edge or None). The hinge is the vertical edge away from
         the handle; for push bars (centred on the door) the side of the shorter end
-        housing, the latch housing being the long one; for levers with a clear neck the
-        side their free end points to."""
+        housing, the latch housing being the long one, measured along the bar's line in
+        all the points proud of the door, else in the handle cluster; for levers with a
+        clear neck the side their free end points to."""
         door, cub = obs.door, obs.cuboid
-        centre = cub.center
+        side = None
         if handle_type == "push_bar":
-            side = _push_bar_hinge(obs)
-        elif handle_type == "lever" and (lever := _lever_hinge(obs)) is not None:
-            side = lever
-        else:
-            side = _side_from_edges(door, centre)
+            if obs.cloud is not None:
+                side = hs.push_bar_hinge(door, obs.up, cub, obs.handle.points, *self._proud_near(obs))
+            if side is None:
+                side = hs.push_bar_hinge_in_cluster(cub, obs.handle.points)
+        elif handle_type == "lever":
+            side = hs.lever_hinge(cub, obs.handle.points, obs.handle.heights)
+        if side is None:
+            side = hs.side_from_edges(door, cub.center)
         return side, door.left if side == "left" else door.right
+
+    def _proud_near(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The points of obs.cloud within BAND_REACH of the handle cluster's box (camera x, y)
+        that stand proud of the door by the handle stage's rule (above the sensor's noise
+        floor, at most max_height, inside the door's edges): (M, 3) points, (M,) heights and
+        (M,) bool on the image border (None for an unorganised cloud)."""
+        cloud, door, he = obs.cloud, obs.door, self.handle_extractor
+        hp = obs.handle.points
+        lo, hi = hp.min(axis=0) - hs.BAND_REACH, hp.max(axis=0) + hs.BAND_REACH
+        p = cloud.points
+        idx = np.flatnonzero((p[:, 0] > lo[0]) & (p[:, 0] < hi[0]) & (p[:, 1] > lo[1]) & (p[:, 1] < hi[1]))
+        q = p[idx].astype(np.float64)
+        h = door.heights(q)
+        keep = (h >= he.min_height) & (h <= he.max_height)
+        keep[keep] = h[keep] >= he.noise_floor(q[keep, 2])
+        keep[keep] = door.inside(q[keep], he.edge_margin)
+        idx, q, h = idx[keep], q[keep], h[keep]
+        border = None
+        if cloud.is_organized:
+            rows, cols = np.divmod(cloud.pixels[idx], cloud.image_shape[1])
+            hh, ww = cloud.image_shape
+            border = (rows < 3) | (cols < 3) | (rows > hh - 4) | (cols > ww - 4)
+        return q, h, border
 
     def run(self, cloud: PointCloud) -> Recognition:
         """Recognise one cloud; never raises for a scan without door or handle (status)."""
@@ -416,80 +446,6 @@ def _push_bar_centre(door: Door, cub, grasp: np.ndarray) -> np.ndarray:
     if abs((mid - cub.center) @ a1) > PUSH_BAR_CENTRE_AGREEMENT:
         return grasp
     return grasp + ((mid - grasp) @ a1) * a1
-
-
-LATCH_EDGE_MAX = 0.3  # m: handles sit within this of the latch edge; the hinge edge is farther
-
-
-def _side_from_edges(door: Door, centre: np.ndarray) -> str:
-    """The hinge is the vertical edge away from the handle. With one edge found, its
-    distance tells which one it is; with none, the handle's side of the door's middle."""
-    dist = {}
-    for name, e in (("left", door.left), ("right", door.right)):
-        if e is not None:
-            dist[name] = abs((centre - e.point) @ door.across(e))
-    other = {"left": "right", "right": "left"}
-    if len(dist) == 2:
-        return "left" if dist["left"] >= dist["right"] else "right"
-    if len(dist) == 1:
-        (name, d), = dist.items()
-        return other[name] if d < LATCH_EDGE_MAX else name
-    return "left" if centre[0] > np.median(door.points[:, 0]) else "right"
-
-
-def _lever_hinge(obs: Observation) -> str | None:
-    """A lever points toward its hinge: its neck (the low-standing end, on the rosette) is
-    on the latch side. None when the cluster shows no clear neck."""
-    cub, pts, h = obs.cuboid, obs.handle.points, obs.handle.heights
-    t = cub.to_local(pts)[:, 0]
-    e = cub.extents[0]
-    if e < 0.06:
-        return None
-    ends = (t - t.min()) / e
-    low = h < 0.5 * np.percentile(h, 95)
-    near_lo = low & (ends < 0.3)
-    near_hi = low & (ends > 0.7)
-    n_lo, n_hi = np.count_nonzero(near_lo), np.count_nonzero(near_hi)
-    if max(n_lo, n_hi) < 5 or abs(n_lo - n_hi) < 0.5 * max(n_lo, n_hi):
-        return None
-    # The neck end is the latch; the free end, toward the hinge, is the other end.
-    toward_hinge = cub.rotation[:, 0] if n_lo > n_hi else -cub.rotation[:, 0]
-    return "right" if toward_hinge[0] > 0 else "left"
-
-
-PUSH_BAR_LATCH_HOUSING_MIN = 0.105  # m: hinge housings are 5-9 cm long, latch housings 12-22 cm
-PUSH_BAR_MAX_HOUSING = 0.25  # m: a wider run of tall points is not one housing
-
-
-def _push_bar_hinge(obs: Observation) -> str:
-    cub, pts = obs.cuboid, obs.handle.points
-    x = cub.to_local(pts)
-    t, s = x[:, 0], x[:, 1]
-    e1 = cub.extents[0]
-    mid = np.abs(t) < 0.2 * e1
-    s0 = np.median(s[mid]) if mid.any() else np.median(s)
-    bar = np.percentile(np.abs(s[mid] - s0), 90) if mid.sum() > 5 else 0.0
-    tall = np.abs(s - s0) > bar + 0.005
-    # Tall points are housings; the latch housing is the longer one (12-22 cm against
-    # 5-9 cm). Widths in metres, not point counts (the nearer housing has more pixels),
-    # robust to stray points, and a side may be missing from the cluster altogether.
-    def width(sel):
-        if np.count_nonzero(sel) < 10:
-            return None
-        w = float(np.percentile(t[sel], 95) - np.percentile(t[sel], 5))
-        return w if w < PUSH_BAR_MAX_HOUSING else None
-
-    plus, minus = width(tall & (t > 0)), width(tall & (t < 0))
-    if plus is not None and minus is not None:
-        hinge_plus = plus < minus
-    elif plus is not None or minus is not None:
-        w, on_plus = (plus, True) if plus is not None else (minus, False)
-        hinge_plus = on_plus == (w < PUSH_BAR_LATCH_HOUSING_MIN)
-    else:
-        hinge_plus = True  # no housing seen: the side is arbitrary
-    hinge_dir = cub.rotation[:, 0] if hinge_plus else -cub.rotation[:, 0]
-    # axis 1 of the unsigned frame points image-right (x) for a horizontal bar.
-    return "right" if hinge_dir[0] > 0 else "left"
 
 
 def _lap(timing: dict, name: str, t: float) -> float:

@@ -1,0 +1,223 @@
+"""Which vertical edge of the door carries the hinges, from what the camera sees of the door
+and its handle. All coordinates are in the camera optical frame (x right, y down, z
+forward), metres.
+
+- `side_from_edges`: the hinge is the vertical edge away from the handle.
+- `lever_hinge`: a lever points toward its hinge; its neck (on the rosette) is at the latch.
+- `push_bar_hinge`: a push bar is centred on the leaf, so edges say nothing; its two end
+  housings do: the latch-side one holds the mechanism and is 12-22 cm long, the hinge-side
+  one 5-9 cm. The housings are measured in a band of all the points standing proud of the
+  door along the bar's line, not only in the handle cluster, which often holds the bar and
+  one housing only (the depth-gated clustering cuts where a housing meets the bar).
+- `push_bar_hinge_in_cluster`: the same widths read in the handle cluster alone, the
+  fallback when the band shows no measurable housing.
+
+Sides are "left" / "right" of the image.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+LATCH_EDGE_MAX = 0.3  # m: handles sit within this of the latch edge; the hinge edge is farther
+
+LATCH_HOUSING_MIN = 0.105  # m: hinge housings are 5-9 cm long, latch housings 12-22 cm
+MAX_HOUSING = 0.25  # m: a wider run of tall points is not one housing
+BAND_HALF_WIDTH = 0.08  # m across the bar: housings are at most 9 cm tall
+BAND_REACH = 0.35  # m beyond the cluster's ends along the bar, where a missing housing can be
+BIN = 0.005  # m along the bar
+MIN_BIN_POINTS = 3
+SEGMENT_GAP_BINS = 4  # empty bins (2 cm) that still join the bar's run: holes of the sensor
+RUN_GAP_BINS = 2  # low bins inside a housing's run of tall bins
+MIN_RUN_BINS = 4  # a housing is at least 5 cm long; shorter runs are the bar's noise
+SPAN_STEP = 0.006  # m: a housing stands out of the bar by >= 6 mm above and below
+HEIGHT_STEP = 0.015  # m: a thin tube's depth is pulled toward the door; a housing's is not
+BEYOND = 0.02  # m past a housing's outer end that must still be door for its width to count
+SIDE_MARGIN = 0.01  # m inside the door's edges, as the handle stage's edge margin
+
+
+def side_from_edges(door, centre: np.ndarray) -> str:
+    """The hinge is the vertical edge away from the handle centre (3,). With one edge found,
+    its distance tells which one it is; with none, the handle's side of the door's middle."""
+    dist = {}
+    for name, e in (("left", door.left), ("right", door.right)):
+        if e is not None:
+            dist[name] = abs((centre - e.point) @ door.across(e))
+    other = {"left": "right", "right": "left"}
+    if len(dist) == 2:
+        return "left" if dist["left"] >= dist["right"] else "right"
+    if len(dist) == 1:
+        (name, d), = dist.items()
+        return other[name] if d < LATCH_EDGE_MAX else name
+    return "left" if centre[0] > np.median(door.points[:, 0]) else "right"
+
+
+def _side_of(direction: np.ndarray) -> str:
+    # An in-plane direction toward the hinge, read as the image side it points to.
+    return "right" if direction[0] > 0 else "left"
+
+
+def lever_hinge(cuboid, points: np.ndarray, heights: np.ndarray) -> str | None:
+    """A lever points toward its hinge: its neck (the low-standing end, on the rosette) is
+    on the latch side. points (N, 3), heights (N,) above the door. None when the cluster
+    shows no clear neck."""
+    t = cuboid.to_local(points)[:, 0]
+    e = cuboid.extents[0]
+    if e < 0.06:
+        return None
+    ends = (t - t.min()) / e
+    low = heights < 0.5 * np.percentile(heights, 95)
+    n_lo = np.count_nonzero(low & (ends < 0.3))
+    n_hi = np.count_nonzero(low & (ends > 0.7))
+    if max(n_lo, n_hi) < 5 or abs(n_lo - n_hi) < 0.5 * max(n_lo, n_hi):
+        return None
+    # The neck end is the latch; the free end, toward the hinge, is the other end.
+    return _side_of(cuboid.rotation[:, 0] if n_lo > n_hi else -cuboid.rotation[:, 0])
+
+
+def push_bar_hinge_in_cluster(cuboid, points: np.ndarray) -> str:
+    """Hinge side from the end housings seen in the handle cluster (N, 3) alone: the
+    shorter one is at the hinge; with one housing, its width against LATCH_HOUSING_MIN."""
+    x = cuboid.to_local(points)
+    t, s = x[:, 0], x[:, 1]
+    e1 = cuboid.extents[0]
+    mid = np.abs(t) < 0.2 * e1
+    s0 = np.median(s[mid]) if mid.any() else np.median(s)
+    bar = np.percentile(np.abs(s[mid] - s0), 90) if mid.sum() > 5 else 0.0
+    tall = np.abs(s - s0) > bar + 0.005
+    # Widths in metres, not point counts (the nearer housing has more pixels), robust to
+    # stray points.
+    def width(sel):
+        if np.count_nonzero(sel) < 10:
+            return None
+        w = float(np.percentile(t[sel], 95) - np.percentile(t[sel], 5))
+        return w if w < MAX_HOUSING else None
+
+    plus, minus = width(tall & (t > 0)), width(tall & (t < 0))
+    if plus is not None and minus is not None:
+        hinge_plus = plus < minus
+    elif plus is not None or minus is not None:
+        w, on_plus = (plus, True) if plus is not None else (minus, False)
+        hinge_plus = on_plus == (w < LATCH_HOUSING_MIN)
+    else:
+        hinge_plus = True  # no housing seen: the side is arbitrary
+    return _side_of(cuboid.rotation[:, 0] if hinge_plus else -cuboid.rotation[:, 0])
+
+
+def _runs(mask: np.ndarray, gap: int) -> list[tuple[int, int]]:
+    """(first, last) index of the runs of True in mask, joining runs split by <= gap False."""
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        return []
+    cut = np.flatnonzero(np.diff(idx) > gap + 1)
+    return list(zip(np.r_[idx[0], idx[cut + 1]].tolist(), np.r_[idx[cut], idx[-1]].tolist()))
+
+
+def _median3(v: np.ndarray) -> np.ndarray:
+    # Median over each bin and its two neighbours, ignoring empty (NaN) bins; empty stays empty.
+    pad = np.r_[v[:1], v, v[-1:]]
+    win = np.lib.stride_tricks.sliding_window_view(pad, 3)
+    with np.errstate(all="ignore"):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = np.nanmedian(win, axis=1)
+    out[np.isnan(v)] = np.nan
+    return out
+
+
+def _bar_axis(door, up: np.ndarray, cuboid) -> np.ndarray:
+    """Unit direction along the bar, toward image-right: the cuboid's long axis when it lies
+    across the door (it follows the bar's tilt in the image), else the door's horizontal
+    (the cluster was a housing alone)."""
+    n = door.normal
+    right = np.cross(up, n)
+    right /= np.linalg.norm(right)
+    a1 = cuboid.rotation[:, 0]
+    return a1 * np.sign(a1 @ right) if abs(a1 @ right) > 0.9 else right
+
+
+def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near_points: np.ndarray,
+                   near_heights: np.ndarray, near_border: np.ndarray | None = None) -> str | None:
+    """Hinge side of a push bar from its two end housings, measured in a band along the bar.
+
+    door: the Door; up (3,): world up; cuboid: the handle cluster's frame; handle_points
+    (N, 3) the cluster; near_points (M, 3), near_heights (M,): the points near the handle
+    standing proud of the door (above the noise floor) and inside its edges; near_border (M,)
+    bool: the point lies on the image border (a housing there may go on out of view), or
+    None for an unorganised cloud.
+
+    Along the bar (5 mm bins) the band's vertical spread (and 90th-percentile height) is
+    that of the bar except over the housings, which stand out above and below it. The run
+    of occupied bins around the cluster is the bar with its housings; a run of tall bins at
+    either end of it is a housing, its length the housing's width. A width counts only when
+    the door goes on past the housing's outer end (else it may be cut by the door's edge or
+    the image): with two, the shorter is the hinge's; with one, its width against
+    LATCH_HOUSING_MIN; a cut housing already longer than that is the latch's.
+    Returns None when no housing can be measured.
+    """
+    ax = _bar_axis(door, up, cuboid)
+    n = door.normal
+    sx = np.cross(n, ax)
+    t, s = near_points @ ax, near_points @ sx
+    th, sh = handle_points @ ax, handle_points @ sx
+    tc, s0 = float(np.median(th)), float(np.median(sh))
+    sel = (np.abs(s - s0) < BAND_HALF_WIDTH) & (t > th.min() - BAND_REACH) & (t < th.max() + BAND_REACH)
+    if np.count_nonzero(sel) < 20:
+        return None
+    t, s, h = t[sel], s[sel] - s0, near_heights[sel]
+    border = np.zeros(len(t), bool) if near_border is None else np.asarray(near_border)[sel]
+    lo = t.min()
+    b = ((t - lo) / BIN).astype(np.int64)
+    nb = int(b.max()) + 1
+    cnt = np.bincount(b, minlength=nb)
+    order = np.argsort(b, kind="stable")
+    cuts = np.cumsum(cnt)[:-1]
+    span = np.full(nb, np.nan)
+    h90 = np.full(nb, np.nan)
+    for i, (gs, gh) in enumerate(zip(np.split(s[order], cuts), np.split(h[order], cuts))):
+        if len(gs) >= MIN_BIN_POINTS:
+            # 2nd-98th percentiles: a few stray pixels do not make a bin tall.
+            span[i] = np.percentile(gs, 98) - np.percentile(gs, 2)
+            h90[i] = np.percentile(gh, 90)
+    occupied = np.isfinite(span)
+    span, h90 = _median3(span), _median3(h90)
+    segments = _runs(occupied, SEGMENT_GAP_BINS)
+    ic = int(np.clip((tc - lo) / BIN, 0, nb - 1))
+    seg = min(segments, key=lambda g: 0 if g[0] <= ic <= g[1] else min(abs(g[0] - ic), abs(g[1] - ic)))
+    inside = np.zeros(nb, bool)
+    inside[seg[0]:seg[1] + 1] = True
+    # Most of the run is bar (50-75 cm against two housings of 5-22 cm).
+    bar_span, bar_h = np.nanmedian(span[inside]), np.nanmedian(h90[inside])
+    tall = inside & occupied & ((span > bar_span + SPAN_STEP) | (h90 > bar_h + HEIGHT_STEP))
+    runs = [g for g in _runs(tall, RUN_GAP_BINS) if g[1] - g[0] + 1 >= MIN_RUN_BINS]
+    if not runs:
+        return None
+    widths = {}  # +1 / -1 end of the bar: (width m, cut)
+    for end, g in ((-1, runs[0]), (1, runs[-1])):
+        if (g[0] - seg[0] if end < 0 else seg[1] - g[1]) > 2:
+            continue  # not at the end of the bar: a bump along it, not a housing
+        in_run = (b >= g[0]) & (b <= g[1])
+        m = in_run & ((span[b] > bar_span + SPAN_STEP) | (h90[b] > bar_h + HEIGHT_STEP))
+        tt = t[m]
+        w = float(np.percentile(tt, 99) - np.percentile(tt, 1)) if len(tt) > 10 else (g[1] - g[0] + 1) * BIN
+        outer = (tt.min() - BEYOND) if end < 0 else (tt.max() + BEYOND)
+        q = outer * ax + s0 * sx
+        q = q - (q @ n + door.plane[3]) * n
+        cut = bool(border[in_run].any()) or not bool(door.inside(q[None], SIDE_MARGIN)[0])
+        widths[end] = (w, cut)
+    if not widths:
+        return None
+    full = {e: w for e, (w, cut) in widths.items() if not cut}
+    if len(full) == 2 and runs[0] != runs[-1]:
+        hinge_end = 1 if full[1] < full[-1] else -1
+    else:
+        votes = set()
+        for e, (w, cut) in widths.items():
+            if w >= LATCH_HOUSING_MIN:
+                votes.add(-e)  # the latch housing: the hinge is at the other end
+            elif not cut:
+                votes.add(e)
+        if len(votes) != 1:
+            return None
+        hinge_end = votes.pop()
+    return _side_of(hinge_end * ax)
