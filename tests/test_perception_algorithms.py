@@ -345,3 +345,30 @@ def test_cuboid_of_rotated_box():
                                atol=2e-3)
     np.testing.assert_allclose(cub.to_world(cub.to_local(pts)), pts, atol=1e-12)
     assert cub.corners().shape == (8, 3)
+
+
+# ---------------------------------------------------------------- surfaces of revolution
+def test_revolution_axis_of_a_half_seen_ball():
+    from toolkit.perception.revolution import revolution_axis
+    rng = np.random.default_rng(3)
+    centre, r = np.array([0.12, -0.05]), 0.027
+    # The half of a ball (centre 4 cm above the door) facing a sensor up and to the left.
+    th = rng.uniform(0, np.pi, 3000)
+    ph = rng.uniform(0, 2 * np.pi, 3000)
+    d = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+    d = d[d @ np.array([-0.5, 0.4, 0.77]) > 0]
+    pts = np.array([*centre, 0.04]) + r * d + rng.normal(0, 0.0005, (len(d), 3))
+    c, radii, hs = revolution_axis(pts[:, :2], pts[:, 2], slice_width=0.004)
+    assert np.linalg.norm(c - centre) < 0.001
+    # The seen points' mean leans toward the sensor's side by about half the radius.
+    assert np.linalg.norm(pts[:, :2].mean(axis=0) - centre) > 0.005
+    # Slice radii follow the sphere: r(h) = sqrt(r² - (h - h0)²).
+    expect = np.sqrt(np.maximum(r * r - (hs - 0.04) ** 2, 0))
+    assert np.median(np.abs(radii - expect)) < 0.0015
+
+
+def test_revolution_axis_needs_points():
+    from toolkit.errors import InputError
+    from toolkit.perception.revolution import revolution_axis
+    with pytest.raises(InputError):
+        revolution_axis(np.zeros((2, 2)), np.zeros(2))

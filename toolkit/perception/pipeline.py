@@ -29,6 +29,8 @@ from ..recognition.parameters import (ALPHA_RANGE, PaperRule, TemplateRule, hand
 from .door import Door, DoorDetector, NoDoorError, organized_images
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
+from .revolution import revolution_axis
+from .surface import to_plane_coordinates
 from .vfh import F4, vfh
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "pipeline" / "default.yaml"
@@ -418,6 +420,8 @@ class DoorPipeline:
         if label == "knob":
             for p in rules.values():
                 p.grip_axis = obs.up
+            if "template" in rules:
+                _knob_on_axis(door, obs.handle, rules["template"])
         res.rules = {k: {"rotation_center": None if p.rotation_center is None else p.rotation_center.tolist(),
                          "grasp_point": p.grasp_point.tolist()} for k, p in rules.items()}
         res.rotation_center = None if chosen.rotation_center is None else chosen.rotation_center.tolist()
@@ -431,6 +435,28 @@ class DoorPipeline:
             axis_point = p0 + ((chosen.grasp_point - p0) @ edge.direction) * edge.direction
             res.door_axis_point = axis_point.tolist()
             res.door_axis_direction = edge.direction.tolist()
+
+
+KNOB_AXIS_AGREEMENT = 0.02  # m
+
+
+def _knob_on_axis(door: Door, handle: HandleCluster, params) -> None:
+    """Move a knob's centre (rotation centre = grasp point) across the door onto the axis
+    of revolution fitted to its points, keeping its height above the door; the template's
+    in-plane position leans toward the side the sensor sees. Left as it is when the fit
+    fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
+    try:
+        uv, origin, u, v = to_plane_coordinates(handle.points, door.plane)
+        centre, _, _ = revolution_axis(uv, handle.heights)
+    except InputError:
+        return
+    gp = params.grasp_point
+    height = float(gp @ door.normal + door.plane[3])
+    moved = origin + centre[0] * u + centre[1] * v + height * door.normal
+    if np.linalg.norm(moved - gp) > KNOB_AXIS_AGREEMENT:
+        return
+    params.grasp_point = moved
+    params.rotation_center = moved.copy()
 
 
 PUSH_BAR_CENTRE_AGREEMENT = 0.08  # m
