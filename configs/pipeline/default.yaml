@@ -35,9 +35,12 @@ handle:
   max_depth_change: 0.01
   edge_margin: 0.01            # candidates this close to a door edge are dropped (m)
   min_peak_height: 0.025       # the handle cluster must reach this standoff (m)
-  noise_k: 2.5                 # organised scans: proud only above noise_k x the Kinect depth noise at that range
+  noise_k: 2.5                 # organised scans: proud only above noise_k x the sensor's depth noise at that range
   max_vertical_extent: 0.5     # longer components are casing, not handles (m)
   max_horizontal_extent: 1.0   # (m); a push bar spans at most ~0.9 m
+  focal_px: 580.0              # depth sensor (Kinect v1) for that noise: focal length (px),
+  baseline: 0.075              # projector-camera baseline (m),
+  disparity_subpixel: 8        # disparity resolution (1/px)
 recognition:
   method: combined             # vfh_nn (paper: chi-square k-NN) | combined (classifier)
   n_neighbors: 6

@@ -26,6 +26,7 @@ from ..recognition import hinge_side as hs
 from ..recognition.library import VFHLibrary
 from ..recognition.matcher import UNKNOWN
 from ..recognition.parameters import (ALPHA_RANGE, PaperRule, TemplateRule, handle_frame, to_template)
+from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX
 from .door import Door, DoorDetector, NoDoorError, organized_images
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
@@ -85,6 +86,9 @@ class HandleStageConfig(_Strict):
     noise_k: float = Field(2.5, ge=0)
     max_vertical_extent: float = Field(0.5, gt=0)
     max_horizontal_extent: float = Field(1.0, gt=0)
+    focal_px: float = Field(KINECT_FOCAL_PX, gt=0)  # depth sensor, for the noise floor
+    baseline: float = Field(KINECT_BASELINE, gt=0)  # m
+    disparity_subpixel: int = Field(KINECT_DISPARITY_SUBPIXEL, ge=1)
 
 
 class RecognitionConfig(_Strict):
