@@ -37,6 +37,17 @@ def test_pass_through_on_an_organised_image_matches_the_point_list():
     assert (mask == expected).all() and not mask[0, 0]
 
 
+@pytest.mark.parametrize("size", [1, 3, 5, 7])
+def test_row_median_filter_matches_scipy(size):
+    from scipy import ndimage
+    from toolkit.perception.filters import row_median_filter
+    rng = np.random.default_rng(size)
+    img = rng.normal(size=(9, 40)).astype(np.float32)
+    img[:, 5:9] = 0.25  # ties
+    expect = ndimage.median_filter(img, size=(1, size), mode="nearest")
+    assert np.array_equal(row_median_filter(img, size), expect)
+
+
 def test_voxel_grid_centroids_on_grid():
     rng = np.random.default_rng(1)
     centers = np.array([[0.05, 0.05, 0.05], [0.15, 0.05, 0.05], [0.05, 0.25, 0.35]])

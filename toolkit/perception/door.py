@@ -23,7 +23,7 @@ from scipy import ndimage
 
 from ..cloud import PointCloud
 from ..errors import DoorkitError
-from .filters import voxel_grid
+from .filters import row_median_filter, voxel_grid
 from .lines import fit_line_3d_ransac
 from .ransac import orient_normal_towards, segment_plane
 from .region_growing import region_growing_rgb, region_growing_rgb_organized
@@ -245,7 +245,7 @@ class DoorDetector:
         pad = self.edge_median_px + self.edge_gap_px + 2
         c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
         sub_h, sub_a = height[rows, c0:c1], allowed[rows, c0:c1]
-        smooth = ndimage.median_filter(sub_h, size=(1, self.edge_median_px), mode="nearest")
+        smooth = row_median_filter(sub_h, self.edge_median_px)
         on = sub_a & (np.abs(smooth) < self.edge_plane_threshold)
         if self.edge_gap_px > 0:
             on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & sub_a | on

@@ -7,6 +7,7 @@ arrays; nothing here reads or writes files.
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
@@ -54,6 +55,31 @@ def pass_through(points: np.ndarray, field: str = "z", limits: tuple[float, floa
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.isfinite(points[..., 0] + points[..., 1] + points[..., 2])
     return finite & (~inside if negative else inside)
+
+
+def _median3(a, b, c):
+    return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+
+
+def row_median_filter(image: np.ndarray, size: int) -> np.ndarray:
+    """Median over `size` horizontal neighbours of every pixel of a (H, W) finite image,
+    edges repeated (scipy.ndimage.median_filter with size (1, size), mode "nearest").
+    Sizes 3 and 5 use a comparison network, several times faster than the generic rank
+    filter on images of this kind; other sizes call scipy."""
+    image = np.asarray(image)
+    if size not in (3, 5):
+        return ndimage.median_filter(image, size=(1, size), mode="nearest")
+    r = size // 2
+    p = np.pad(image, ((0, 0), (r, r)), mode="edge")
+    w = image.shape[1]
+    v = [p[:, i:i + w] for i in range(size)]
+    if size == 3:
+        return _median3(*v)
+    # Median of five: the larger of the two pairs' minima, the smaller of their maxima and
+    # the middle value hold the median as their own median.
+    lo = np.maximum(np.minimum(v[0], v[1]), np.minimum(v[3], v[4]))
+    hi = np.minimum(np.maximum(v[0], v[1]), np.maximum(v[3], v[4]))
+    return _median3(lo, hi, v[2])
 
 
 def voxel_grid(points: np.ndarray, leaf_size: float | tuple[float, float, float],
