@@ -236,6 +236,8 @@ class DoorPipeline:
         self.handle_extractor = HandleExtractor(**c.handle.model_dump())
         self.paper_rule = PaperRule(c.parameters.alpha, {k: v.model_dump() for k, v in c.parameters.offsets.items()})
         self.template_rule = TemplateRule()
+        self._by_type: dict = {}
+        self._by_type_library = None
 
     # -- stages ---------------------------------------------------------------------------
     def observe(self, cloud: PointCloud, timing: dict | None = None) -> Observation:
@@ -323,10 +325,16 @@ class DoorPipeline:
         """Indices of the k library entries of type `label` nearest in VFH (chi-square)."""
         from ..recognition.matcher import chi2_distances
         lib = self.library
-        same = np.flatnonzero(lib.labels == label)
+        # The library's entries of each type, gathered once per library.
+        if self._by_type_library is not lib:
+            self._by_type, self._by_type_library = {}, lib
+        if label not in self._by_type:
+            same = np.flatnonzero(lib.labels == label)
+            self._by_type[label] = (same, lib.descriptors[same].astype(np.float64))
+        same, descriptors = self._by_type[label]
         if len(same) == 0:
             return same
-        d = chi2_distances(obs.descriptor[None].astype(np.float64), lib.descriptors[same].astype(np.float64))[0]
+        d = chi2_distances(obs.descriptor[None].astype(np.float64), descriptors)[0]
         k = min(self.config.parameters.template_neighbors, len(same))
         return same[np.argsort(d, kind="stable")[:k]]
 
