@@ -92,6 +92,20 @@ def test_perception_trial_plans_from_a_closer_second_look():
     assert r.detected_type == "knob" and r.grasp_error is not None and r.grasp_error < 0.015
 
 
+def test_turn_gives_way_to_a_rotation_centre_estimated_off():
+    """A lever's rotation centre estimated 12 mm too far from the grasp point: the
+    force-guided turn lets the hand give way to the handle's own arc, so the latch frees,
+    the handle is not driven through its stop, and the door opens."""
+    def farther(rec):
+        rc, g = np.asarray(rec["rotation_center"]), np.asarray(rec["grasp_point"])
+        return {**rec, "rotation_center": (rc - 0.012 * (g - rc) / np.linalg.norm(g - rc)).tolist()}
+    r = run_trial(None, "", oracle=True, spec=_find("lever"), dataset_config=CFG, time_limit=60.0, perturb=farther)
+    assert np.isclose(r.rotation_center_error, 0.012, atol=1e-6)
+    assert r.cause is None, (r.cause, r.message)
+    gave = [e for e in r.events if e["kind"] == "unlatch" and "gave way" in e["message"]]
+    assert gave and 0.002 < np.linalg.norm(gave[0]["offset"]) <= 0.025
+
+
 def test_failure_causes_are_from_the_taxonomy():
     assert set(CAUSES) == {"no_detection", "wrong_type", "plan_failed", "ik_failed", "slipped",
                            "latch_not_freed", "collision", "timeout"}

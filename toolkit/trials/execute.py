@@ -490,13 +490,57 @@ class Executor:
                           what=what)
         self.follow(qs, seg_time=seg_time)
 
+    def hand_force(self) -> np.ndarray:
+        """Force (N, world) that the handle exerts on the hand, as a wrist force sensor
+        reads it: the contact forces of the handle on the hand's links, and the reaction of
+        the hand-handle constraint while there is one."""
+        f = np.zeros(3)
+        for c in pb.getContactPoints(bodyA=self.robot.body, bodyB=self.scene.body, linkIndexB=self.handle_link,
+                                     physicsClientId=self.client):
+            f += c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
+        if self._constraint is not None:
+            # The constraint's force acts on its parent, the handle: the hand feels the opposite.
+            f -= np.asarray(pb.getConstraintState(self._constraint, physicsClientId=self.client)[:3])
+        return f
+
+    def _turn(self, p, angle: float, n: int = 10, seg_time: float = 0.12) -> None:
+        """Turn the held handle by `angle` (rad) about the plan's spindle axis, started from
+        the commanded TCP pose, force-guided: the hand's orientation follows the arc, and
+        its position gives way to the force the handle exerts on it beyond
+        TURN_FORCE_DEADBAND (admittance TURN_ADMITTANCE m/N), across the spindle axis. A
+        rotation centre estimated a few millimetres off puts the commanded arc beside the
+        handle's own; held stiffly the hand would load the handle and overdrive it past
+        its stop, compliant it follows the handle's arc and turns it by the commanded angle."""
+        T0 = self.robot.tcp_pose(self.q_cmd)
+        c, k = self.world(p["axis_point"]), self.world_R(p["axis"])
+        foot = arcs.foot_on_axis(T0[:3, 3], c, k)
+        pos, rot = arcs.arc_waypoints(foot, k, T0[:3, 3], angle, n + 1, T0[:3, :3])
+        offset = np.zeros(3)
+        for i in range(1, n + 1):
+            self.move_to(self.ik(_pose(pos[i] + offset, rot[i]), self.q_cmd, base_weight=50.0,
+                                 what=f"unlatch waypoint {i}"), min_time=seg_time, settle=0.0)
+            f = self.hand_force()
+            f -= (f @ k) * k
+            mag = float(np.linalg.norm(f))
+            if mag > TURN_FORCE_DEADBAND:
+                step = TURN_ADMITTANCE * (mag - TURN_FORCE_DEADBAND) * f / mag
+                step *= min(1.0, TURN_STEP_MAX / float(np.linalg.norm(step)))
+                offset = offset + step
+                total = float(np.linalg.norm(offset))
+                if total > TURN_OFFSET_MAX:
+                    offset *= TURN_OFFSET_MAX / total
+        if np.linalg.norm(offset) > 1e-3:
+            self.log("unlatch", f"the hand gave way {1000 * np.linalg.norm(offset):.0f} mm to the handle's arc",
+                     offset=offset.tolist())
+        self.wait(0.1)
+
     def do_unlatch(self, p) -> None:
         if p.get("kind") == "turn":
             # Turned past the plan's angle: the compliant arm lags the arc, and the handle's
             # stop (not the arm) ends the turn.
             self.planned_paths["unlatch"] = np.array([self.world(w) for w in p["waypoints"]])
             over = UNLATCH_OVERTURN if self.hold == "contact" else UNLATCH_OVERTURN_HELD
-            self._arc_from_here(p, "unlatch", over * p["angle"], seg_time=0.12, base_weight=50.0)
+            self._turn(p, over * p["angle"])
         else:
             self._arc(p, "unlatch", seg_time=0.12, base_weight=50.0)
         self.wait(0.2)
@@ -763,6 +807,13 @@ UNLATCH_OVERTURN_HELD = 1.08
 # approach) before a grasp: about 11 cm between the pads, wide enough round any generated
 # grip, narrow enough to stay clear of the frame beside a handle near the latch edge.
 PRESHAPE_PROXIMAL = -math.radians(20.0)
+# Force-guided turn (Executor._turn): forces across the spindle axis below the deadband (N)
+# are the handle's return spring and friction; beyond it the hand gives way by the
+# admittance (m/N), at most TURN_STEP_MAX per waypoint and TURN_OFFSET_MAX in all (m).
+TURN_FORCE_DEADBAND = 40.0
+TURN_ADMITTANCE = 3e-5
+TURN_STEP_MAX = 0.004
+TURN_OFFSET_MAX = 0.025
 SWING_RATE = 0.2  # rad/s, mean door speed while the base is carried round the hinge
 # The first part of a carried swing, after which the hinge axis is re-estimated from the
 # hand's path (rad), and the largest credible correction of the planned axis (m).

@@ -12,7 +12,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pybullet as pb
@@ -197,14 +197,17 @@ def _hdist(a, b, d) -> float | None:
 
 def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, seed: int = 0,
               time_limit: float = 90.0, hold: str = "constraint", spec: SceneSpec | None = None,
-              dataset_config: DatasetConfig | None = None, second_look: bool = True) -> TrialResult:
+              dataset_config: DatasetConfig | None = None, second_look: bool = True,
+              perturb: Callable[[dict[str, Any]], dict[str, Any]] | None = None) -> TrialResult:
     """Run one trial on scene `scene_id` of the dataset (or on `spec` when given).
 
     oracle: plan from the ground truth of the scan's camera pose instead of perception.
     time_limit: simulated seconds for the execution. hold: 'contact' (friction grasp) or
     'constraint' (contact-gated fixed hand-handle constraint; recorded in the result).
     second_look: with perception, drive closer and scan again before planning (see
-    `_second_look`); the oracle plans from the start.
+    `_second_look`); the oracle plans from the start. perturb: applied to the planning
+    record (camera optical frame) before planning, e.g. an oracle record given perception
+    errors of a known size.
     """
     wall0 = time.perf_counter()
     spec = spec if spec is not None else load_scene_spec(dataset_dir, scene_id)
@@ -251,9 +254,11 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
                                spec.door["opening"])
         if oracle:
             record = gt
+        if perturb is not None:
+            record = perturb(record)
         res.record = record
         res.detected_type = record.get("type")
-        if not oracle:
+        if not oracle or perturb is not None:
             res.grasp_error = _dist(record.get("grasp_point"), gt["grasp_point"])
             res.rotation_center_error = _dist(record.get("rotation_center"), gt["rotation_center"])
             res.axis_error = _hdist(record.get("door_axis_point"), gt["door_axis_point"], gt["door_axis_direction"])
