@@ -1,6 +1,7 @@
 """Door-opening trials: success with perception and with the oracle over N scenes of a
 dataset, per handle type and opening, and the real-time factor (simulated / wall time per
-trial, one process, i.e. one core; with and without the perception pipeline's time).
+trial, one process, i.e. one core; with and without the perception pipeline's time), over
+the trials that executed a plan.
 
     .venv/bin/python -m evaluation.benchmarks.bench_trials [DATASET] [--count N] [--out DIR]
 """
@@ -44,7 +45,9 @@ def main(argv=None) -> int:
         print("    causes: " + (", ".join(f"{k} {v}" for k, v in r["causes"].items()) or "none"))
         if "constraint_used" in r:
             print(f"    contact-gated constraint used in {r['constraint_used']['trials']} of {o['n']} trials")
-    ok = df[df.wall_time.notna() & (df.sim_time > 0)]
+    # Trials that executed a plan: one that stops at perception has simulated no more than
+    # the drive to its second look, against the fixed cost of building the scene.
+    ok = df[df.wall_time.notna() & (df.sim_time > 0) & (df.n_steps.fillna(0) > 0)]
     if len(ok):
         rtf = (ok.sim_time / ok.wall_time).to_numpy(float)
         print(f"real-time factor (sim/wall per trial, one core): median {np.median(rtf):.1f}, "

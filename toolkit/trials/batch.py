@@ -51,6 +51,15 @@ def _one(args) -> dict[str, Any]:
                 "message": f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"}
 
 
+def _load_perception() -> None:
+    """Worker start-up: load the perception pipeline (libraries, handle library, fitted
+    classifier) once, before any trial, as a robot boots its software before it is sent to
+    a door: the per-trial wall time then measures the trial, not the process start."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from .trial import _pipeline
+    _pipeline()
+
+
 def scene_ids(dataset: str | Path, count: int) -> list[str]:
     m = pd.read_parquet(Path(dataset) / "manifest.parquet", columns=["scene_id"])
     return sorted(m.scene_id.unique().tolist())[:count]
@@ -73,7 +82,8 @@ def run_batch(dataset: str | Path, count: int, out: str | Path, *, workers: int 
             for s in scene_ids(dataset, count) for o in modes if (s, o, seed) not in have]
     rows = [] if not len(done) else done.to_dict("records")
     if jobs:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        warm = _load_perception if any(not o for o in modes) else None
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=warm) as pool:
             futs = [pool.submit(_one, j) for j in jobs]
             for i, f in enumerate(as_completed(futs), 1):
                 row = f.result()
