@@ -140,6 +140,24 @@ def test_push_bar_hinge_without_housings_is_undecided():
     assert hs.push_bar_hinge(door, up, cub, near[bar], near[bar], heights[bar]) is None
 
 
+def test_push_bar_hinge_from_the_reach_either_side_of_the_leaf_middle():
+    # No housing stands out of the bar (as tall as it), but the bar is centred on the leaf
+    # and reaches 5 cm farther on the latch side (here image-right): the hinge is left.
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, near, heights = _push_bar_scene(True)
+    bar = (np.abs(near[:, 1] - 0.1) <= 0.015) & (near[:, 0] >= -0.2) & (near[:, 0] <= 0.25)
+    cub = handle_frame(near[bar], door.normal, up)
+    assert hs.push_bar_hinge(door, up, cub, near[bar], near[bar], heights[bar]) == "left"
+    # Mirrored: right.
+    mirrored = near[bar] * [-1, 1, 1]
+    cub = handle_frame(mirrored, door.normal, up)
+    assert hs.push_bar_hinge(door, up, cub, mirrored, mirrored, heights[bar]) == "right"
+    # With an edge out of view the leaf's middle is unknown.
+    door.right.clipped = True
+    assert hs.push_bar_hinge(door, up, cub, mirrored, mirrored, heights[bar]) is None
+
+
 def test_alpha_is_enforced():
     assert check_alpha(0.3) == 0.3
     for bad in (0.2, 0.5, 0.1, 0.7):

@@ -8,7 +8,8 @@ forward), metres.
   housings do: the latch-side one holds the mechanism and is 12-22 cm long, the hinge-side
   one 5-9 cm. The housings are measured in a band of all the points standing proud of the
   door along the bar's line, not only in the handle cluster, which often holds the bar and
-  one housing only (the depth-gated clustering cuts where a housing meets the bar).
+  one housing only (the depth-gated clustering cuts where a housing meets the bar); when
+  no housing can be measured, the bar's reach either way from the leaf's middle.
 - `push_bar_hinge_in_cluster`: the same widths read in the handle cluster alone, the
   fallback when the band shows no measurable housing.
 
@@ -33,6 +34,7 @@ SPAN_STEP = 0.006  # m: a housing stands out of the bar by >= 6 mm above and bel
 HEIGHT_STEP = 0.015  # m: a thin tube's depth is pulled toward the door; a housing's is not
 BEYOND = 0.02  # m past a housing's outer end that must still be door for its width to count
 SIDE_MARGIN = 0.01  # m inside the door's edges, as the handle stage's edge margin
+MIN_REACH_DIFFERENCE = 0.01  # m: the latch side reaches >= 1.5 cm farther from the middle
 
 
 def side_from_edges(door, centre: np.ndarray) -> str:
@@ -153,7 +155,9 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     the door goes on past the housing's outer end (else it may be cut by the door's edge or
     the image): with two, the shorter is the hinge's; with one, its width against
     LATCH_HOUSING_MIN; a cut housing already longer than that is the latch's.
-    Returns None when no housing can be measured.
+    When no housing can be measured but the whole run is in view between two door edges:
+    the bar is centred on the leaf, so the end reaching less far from the leaf's middle is
+    the hinge's (the latch housing overhangs the bar's end by 3-7 cm more). Else None.
     """
     ax = _bar_axis(door, up, cuboid)
     n = door.normal
@@ -166,6 +170,13 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
         return None
     t, s, h = t[sel], s[sel] - s0, near_heights[sel]
     border = np.zeros(len(t), bool) if near_border is None else np.asarray(near_border)[sel]
+
+    def door_goes_on(t_end: float, end: int) -> bool:
+        # The door is there BEYOND past t_end on the bar's line (end: -1 / +1 along ax).
+        q = (t_end + end * BEYOND) * ax + s0 * sx
+        q = q - (q @ n + door.plane[3]) * n
+        return bool(door.inside(q[None], SIDE_MARGIN)[0])
+
     lo = t.min()
     b = ((t - lo) / BIN).astype(np.int64)
     nb = int(b.max()) + 1
@@ -190,34 +201,45 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     bar_span, bar_h = np.nanmedian(span[inside]), np.nanmedian(h90[inside])
     tall = inside & occupied & ((span > bar_span + SPAN_STEP) | (h90 > bar_h + HEIGHT_STEP))
     runs = [g for g in _runs(tall, RUN_GAP_BINS) if g[1] - g[0] + 1 >= MIN_RUN_BINS]
-    if not runs:
-        return None
     widths = {}  # +1 / -1 end of the bar: (width m, cut)
-    for end, g in ((-1, runs[0]), (1, runs[-1])):
+    for end, g in ((-1, runs[0]), (1, runs[-1])) if runs else ():
         if (g[0] - seg[0] if end < 0 else seg[1] - g[1]) > 2:
             continue  # not at the end of the bar: a bump along it, not a housing
         in_run = (b >= g[0]) & (b <= g[1])
         m = in_run & ((span[b] > bar_span + SPAN_STEP) | (h90[b] > bar_h + HEIGHT_STEP))
         tt = t[m]
         w = float(np.percentile(tt, 99) - np.percentile(tt, 1)) if len(tt) > 10 else (g[1] - g[0] + 1) * BIN
-        outer = (tt.min() - BEYOND) if end < 0 else (tt.max() + BEYOND)
-        q = outer * ax + s0 * sx
-        q = q - (q @ n + door.plane[3]) * n
-        cut = bool(border[in_run].any()) or not bool(door.inside(q[None], SIDE_MARGIN)[0])
+        cut = bool(border[in_run].any()) or not door_goes_on(tt.min() if end < 0 else tt.max(), end)
         widths[end] = (w, cut)
-    if not widths:
-        return None
     full = {e: w for e, (w, cut) in widths.items() if not cut}
     if len(full) == 2 and runs[0] != runs[-1]:
-        hinge_end = 1 if full[1] < full[-1] else -1
-    else:
-        votes = set()
-        for e, (w, cut) in widths.items():
-            if w >= LATCH_HOUSING_MIN:
-                votes.add(-e)  # the latch housing: the hinge is at the other end
-            elif not cut:
-                votes.add(e)
-        if len(votes) != 1:
+        return _side_of((1 if full[1] < full[-1] else -1) * ax)
+    votes = set()
+    for e, (w, cut) in widths.items():
+        if w >= LATCH_HOUSING_MIN:
+            votes.add(-e)  # the latch housing: the hinge is at the other end
+        elif not cut:
+            votes.add(e)
+    if len(votes) == 1:
+        return _side_of(votes.pop() * ax)
+    return _reach_from_middle(door, cuboid.center, ax, t[(b >= seg[0]) & (b <= seg[1])],
+                              border[(b >= seg[0]) & (b <= seg[1])], door_goes_on)
+
+
+def _reach_from_middle(door, centre: np.ndarray, ax: np.ndarray, t: np.ndarray, border: np.ndarray,
+                       door_goes_on) -> str | None:
+    """Hinge side from how far the bar with its housings (points' t along ax, metres) reaches
+    either way from the middle between the two door edges; None unless both edges are found
+    and in view and both ends of the run are seen with door beyond them."""
+    if door.left is None or door.right is None or door.left.clipped or door.right.clipped:
+        return None
+    t_lo, t_hi = np.percentile(t, 0.5), np.percentile(t, 99.5)
+    for t_end, end in ((t_lo, -1), (t_hi, 1)):
+        at_end = (t < t_end + 0.01) if end < 0 else (t > t_end - 0.01)
+        if border[at_end].any() or not door_goes_on(t_end, end):
             return None
-        hinge_end = votes.pop()
-    return _side_of(hinge_end * ax)
+    middle = (door.left.point_at_height_of(centre) + door.right.point_at_height_of(centre)) / 2.0
+    reach_lo, reach_hi = middle @ ax - t_lo, t_hi - middle @ ax
+    if abs(reach_lo - reach_hi) < MIN_REACH_DIFFERENCE:
+        return None
+    return _side_of((1 if reach_hi < reach_lo else -1) * ax)
