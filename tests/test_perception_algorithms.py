@@ -383,3 +383,42 @@ def test_revolution_axis_needs_points():
     from toolkit.perception.revolution import revolution_axis
     with pytest.raises(InputError):
         revolution_axis(np.zeros((2, 2)), np.zeros(2))
+
+
+# ---------------------------------------------------------------- door edges
+@pytest.mark.parametrize("noise_k, ok", [(1.5, True), (0.0, False)])
+def test_hinge_edges_of_a_far_turned_door_with_kinect_quantisation(noise_k, ok):
+    # A door turned 25 deg at 2.2 m: the Kinect's disparity steps (~14 mm there) cut the
+    # leaf into bands; the leaf-run test must widen with the sensor's noise to follow them.
+    from generators.config import SensorConfig
+    from generators.sensor.camera import Intrinsics
+    from generators.sensor.kinect import apply_kinect_noise
+    from toolkit.io.mcap_scan import depth_to_cloud
+    cfg = SensorConfig(lateral_noise=False, projector_shadow=False, grazing_dropout=False)
+    intr = Intrinsics.from_sensor(cfg)
+    yaw = np.radians(25.0)
+    n = np.array([np.sin(yaw), 0.0, -np.cos(yaw)])  # toward the sensor
+    c = np.array([0.0, 0.0, 2.2])
+    across = np.array([np.cos(yaw), 0.0, np.sin(yaw)])
+    rows, cols = np.mgrid[0:intr.height, 0:intr.width]
+    rays = np.stack([(cols - intr.K[0, 2]) / intr.fx, (rows - intr.K[1, 2]) / intr.fy, np.ones(rows.shape)], -1)
+    t_leaf = (c @ n) / (rays @ n)
+    t_wall = ((c - 0.03 * n) @ n) / (rays @ n)
+    u = (rays * t_leaf[..., None] - c) @ across
+    leaf = np.abs(u) <= 0.42
+    depth = np.where(leaf, t_leaf, t_wall)  # z of the ray at parameter t is t (rays have z = 1)
+    rgb = np.where(leaf[..., None], [170, 120, 70], [150, 150, 150]).astype(np.uint8)
+    mm = apply_kinect_noise(depth, intr, cfg, np.random.default_rng(0))
+    cloud = depth_to_cloud(mm, intr.K, rgb)
+    from toolkit.perception.door import DoorDetector
+    from toolkit.perception.lines import angle_between_lines, point_line_distances
+    door = DoorDetector(edge_noise_k=noise_k).detect(cloud)
+    errors = []
+    for edge, side in ((door.left, -1.0), (door.right, 1.0)):
+        p_true = c + side * 0.42 * across
+        angle = np.degrees(angle_between_lines(edge.direction, [0, -1, 0]))
+        dist = point_line_distances(p_true[None], edge.point, edge.direction)[0]
+        errors.append((angle, dist))
+    # 2 cm is 5 px at the far edge (2.4 m); without the noise-aware test it is ~0.5 m off.
+    good = all(a < 1.0 and d < 0.02 for a, d in errors)
+    assert good == ok, errors

@@ -23,6 +23,7 @@ from scipy import ndimage
 
 from ..cloud import PointCloud
 from ..errors import DoorkitError
+from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
 from .filters import row_median_filter, voxel_grid
 from .lines import fit_line_3d_ransac
 from .ransac import orient_normal_towards, segment_plane
@@ -126,6 +127,9 @@ class DoorDetector:
         not part of the leaf.
     voxel_size: voxel grid leaf (m) used for unorganised clouds.
     min_door_points: fewer door points than this is "no door".
+    edge_noise_k: when > 0, the leaf-run test admits edge_noise_k times the sensor's depth
+        noise (depth_noise with focal_px, baseline, disparity_subpixel) where that exceeds
+        edge_plane_threshold.
     """
 
     def __init__(self, stride: int = 4, distance_threshold: float = 0.03, point_color_threshold: float = 10.0,
@@ -133,7 +137,9 @@ class DoorDetector:
                  plane_threshold: float = 0.01, plane_iterations: int = 100, outline: str = "convex",
                  concave_alpha: float = 0.1, edge_row_step: int = 2, edge_line_threshold: float = 0.008,
                  edge_plane_threshold: float = 0.006, edge_median_px: int = 5, edge_gap_px: int = 3,
-                 min_run_fraction: float = 0.5, voxel_size: float = 0.01, min_door_points: int = 300):
+                 min_run_fraction: float = 0.5, voxel_size: float = 0.01, min_door_points: int = 300,
+                 edge_noise_k: float = 1.5, focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
+                 disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
         self.stride = stride
         self.distance_threshold = distance_threshold
         self.point_color_threshold = point_color_threshold
@@ -152,6 +158,10 @@ class DoorDetector:
         self.min_run_fraction = min_run_fraction
         self.voxel_size = voxel_size
         self.min_door_points = min_door_points
+        self.edge_noise_k = edge_noise_k
+        self.focal_px = focal_px
+        self.baseline = baseline
+        self.disparity_subpixel = disparity_subpixel
 
     # -- stages -------------------------------------------------------------------------
     def detect(self, cloud: PointCloud, images=None) -> Door:
@@ -190,7 +200,14 @@ class DoorDetector:
         sub = pts_img[rows]
         with np.errstate(invalid="ignore"):
             height = sub @ plane[:3].astype(np.float32) + np.float32(plane[3])
-        first, last = self._leaf_runs(np.where(np.isfinite(height), height, 1.0), up & valid[rows])
+        threshold = self.edge_plane_threshold
+        if self.edge_noise_k > 0:
+            # Far away the disparity steps (~14 mm at 2.2 m) cut a tilted leaf into bands
+            # no median removes: the test widens with the sensor's noise at each pixel.
+            z = np.where(np.isfinite(sub[..., 2]), sub[..., 2], 1.0)
+            threshold = np.maximum(threshold, self.edge_noise_k * depth_noise(z, self.focal_px, self.baseline,
+                                                                              self.disparity_subpixel))
+        first, last = self._leaf_runs(np.where(np.isfinite(height), height, 1.0), up & valid[rows], threshold)
         length = last - first + 1
         # Rows crossing the door have long runs; short ones are noise on the casing or the
         # lining above the leaf and would stretch the outline.
@@ -227,12 +244,13 @@ class DoorDetector:
                 return int(lab)
         return int(order[0])
 
-    def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray, threshold=None) -> tuple[np.ndarray, np.ndarray]:
         """Per row of `height` (R, W) (metres above the plane), the first and last column of
         its longest run of on-plane pixels (the leftmost of equally long runs; last = first
         - 1 for a row without one). A horizontal median filter first takes the sensor noise
         out of the test, so that a tight threshold separates the leaf from a same-coloured
-        casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed."""
+        casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed. threshold: metres,
+        scalar or (R, W) per pixel (default edge_plane_threshold)."""
         r, w = height.shape
         first = np.zeros(r, dtype=np.int64)
         last = np.full(r, -1, dtype=np.int64)
@@ -246,7 +264,10 @@ class DoorDetector:
         c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
         sub_h, sub_a = height[rows, c0:c1], allowed[rows, c0:c1]
         smooth = row_median_filter(sub_h, self.edge_median_px)
-        on = sub_a & (np.abs(smooth) < self.edge_plane_threshold)
+        threshold = self.edge_plane_threshold if threshold is None else threshold
+        if np.ndim(threshold):
+            threshold = threshold[rows, c0:c1]
+        on = sub_a & (np.abs(smooth) < threshold)
         if self.edge_gap_px > 0:
             on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & sub_a | on
         edges = np.diff(np.pad(on, ((0, 0), (1, 1))).astype(np.int8), axis=1)
