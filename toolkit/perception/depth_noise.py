@@ -21,6 +21,8 @@ def axial_sigma(z: np.ndarray, theta: np.ndarray | float = 0.0) -> np.ndarray:
     z = np.asarray(z)
     theta = np.asarray(theta)
     s = 0.0012 + 0.0019 * (z - 0.4) ** 2
+    if theta.ndim == 0 and theta <= np.radians(60):
+        return s  # one angle below the oblique regime: no per-pixel term to evaluate
     with np.errstate(divide="ignore", invalid="ignore"):
         extra = 0.0001 / np.sqrt(np.maximum(z, 1e-6)) * theta**2 / np.maximum(np.pi / 2 - theta, 1e-3) ** 2
     return s + np.where(theta > np.radians(60), extra, 0.0)

@@ -200,14 +200,7 @@ class DoorDetector:
         sub = pts_img[rows]
         with np.errstate(invalid="ignore"):
             height = sub @ plane[:3].astype(np.float32) + np.float32(plane[3])
-        threshold = self.edge_plane_threshold
-        if self.edge_noise_k > 0:
-            # Far away the disparity steps (~14 mm at 2.2 m) cut a tilted leaf into bands
-            # no median removes: the test widens with the sensor's noise at each pixel.
-            z = np.where(np.isfinite(sub[..., 2]), sub[..., 2], 1.0)
-            threshold = np.maximum(threshold, self.edge_noise_k * depth_noise(z, self.focal_px, self.baseline,
-                                                                              self.disparity_subpixel))
-        first, last = self._leaf_runs(np.where(np.isfinite(height), height, 1.0), up & valid[rows], threshold)
+        first, last = self._leaf_runs(np.where(np.isfinite(height), height, 1.0), up & valid[rows], sub[..., 2])
         length = last - first + 1
         # Rows crossing the door have long runs; short ones are noise on the casing or the
         # lining above the leaf and would stretch the outline.
@@ -244,13 +237,14 @@ class DoorDetector:
                 return int(lab)
         return int(order[0])
 
-    def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray, threshold=None) -> tuple[np.ndarray, np.ndarray]:
+    def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray, depth: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
         """Per row of `height` (R, W) (metres above the plane), the first and last column of
         its longest run of on-plane pixels (the leftmost of equally long runs; last = first
         - 1 for a row without one). A horizontal median filter first takes the sensor noise
         out of the test, so that a tight threshold separates the leaf from a same-coloured
-        casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed. threshold: metres,
-        scalar or (R, W) per pixel (default edge_plane_threshold)."""
+        casing 1-2 cm proud of it; gaps of up to edge_gap_px are closed. depth: (R, W) z of
+        the pixels (m), for the noise-aware threshold (edge_noise_k)."""
         r, w = height.shape
         first = np.zeros(r, dtype=np.int64)
         last = np.full(r, -1, dtype=np.int64)
@@ -264,9 +258,14 @@ class DoorDetector:
         c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
         sub_h, sub_a = height[rows, c0:c1], allowed[rows, c0:c1]
         smooth = row_median_filter(sub_h, self.edge_median_px)
-        threshold = self.edge_plane_threshold if threshold is None else threshold
-        if np.ndim(threshold):
-            threshold = threshold[rows, c0:c1]
+        threshold = self.edge_plane_threshold
+        if self.edge_noise_k > 0 and depth is not None:
+            # Far away the disparity steps (~14 mm at 2.2 m) cut a turned leaf into bands
+            # that no median removes: the test widens with the sensor's noise at each pixel.
+            z = depth[rows, c0:c1]
+            z = np.where(np.isfinite(z), z, 1.0)
+            noise = depth_noise(z, self.focal_px, self.baseline, self.disparity_subpixel)
+            threshold = np.maximum(threshold, self.edge_noise_k * noise)
         on = sub_a & (np.abs(smooth) < threshold)
         if self.edge_gap_px > 0:
             on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & sub_a | on
