@@ -158,6 +158,63 @@ def test_push_bar_hinge_from_the_reach_either_side_of_the_leaf_middle():
     assert hs.push_bar_hinge(door, up, cub, mirrored, mirrored, heights[bar]) is None
 
 
+def test_end_relief_on_analytic_mountings():
+    from toolkit.recognition.relief import end_relief
+    # Door points on a 2 mm grid around a 14 cm handle (cuboid frame, centred): a rosette
+    # 8 mm proud, 2.8 cm in radius, centred 1 cm inside the -axis-1 end; bare door elsewhere.
+    t, s = np.meshgrid(np.arange(-0.12, 0.12, 0.002), np.arange(-0.05, 0.05, 0.002))
+    local = np.column_stack([t.ravel(), s.ravel(), np.zeros(t.size)])
+    rosette = np.hypot(local[:, 0] + 0.06, local[:, 1]) < 0.028
+    heights = np.where(rosette, 0.008, 0.0)
+    hi, lo = end_relief(local, heights, 0.14)
+    assert hi > 0.5 and lo == 0.0
+    # The same handle turned end for end: the same values.
+    assert np.allclose(end_relief(local * [-1, 1, 1], heights, 0.14), [hi, lo])
+    # A plate 3 mm proud under the whole handle: both ends raised alike.
+    plate = (np.abs(local[:, 0]) < 0.09) & (np.abs(local[:, 1]) < 0.03)
+    assert np.allclose(end_relief(local, np.where(plate, 0.003, 0.0), 0.14), 0.0)
+    assert np.allclose(end_relief(local, np.where(plate, 0.005, 0.0), 0.14), 1.0)
+    # The handle itself (3 cm and more proud) and points behind a gap are no mounting.
+    assert np.allclose(end_relief(local, np.where(rosette, 0.05, 0.0), 0.14), 0.0)
+    # An end out of view (too few points) has share 0.
+    keep = local[:, 0] < 0.0
+    assert end_relief(local[keep], heights[keep], 0.14)[1] == 0.0
+
+
+def test_end_relief_of_an_organised_scan_is_that_of_its_points():
+    # A lever on a rosette on the synthetic door: the image-window path and the unorganised
+    # path see the same points, the rosette at one end of the grip only.
+    from toolkit.perception.handle import HandleCluster, HandleExtractor
+    from toolkit.recognition.parameters import handle_frame
+    h, w, f, z = 480, 640, 580.0, 1.2
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - 0.05) <= 0.4
+    grip = (x >= -0.12) & (x <= 0.0) & (np.abs(y - 0.1) <= 0.01)
+    rosette = np.hypot(x, y - 0.1) < 0.028
+    proud = np.where(grip, 0.055, np.where(rosette, 0.008, 0.0))
+    depth = np.where(leaf, z - proud, z + 0.02)
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
+    col = np.where(grip[..., None], [60, 60, 60], col).reshape(-1, 3)
+    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    images = cloud.organized_images()
+    door = DoorDetector().detect(cloud)
+    handle = HandleExtractor().extract(cloud, door, images)
+    up = np.array([0.0, -1.0, 0.0])
+    cub = handle_frame(handle.points, door.normal, up)
+    pipe = DoorPipeline()
+    organised = pipe._end_relief(cloud, door, handle, cub, images)
+    loose = HandleCluster(handle.points, handle.normals, handle.heights, None)
+    assert np.allclose(organised, pipe._end_relief(cloud, door, loose, cub))
+    assert organised[0] > 0.5 and organised[1] == 0.0
+    feats = pipe.observe(cloud).features
+    assert feats.shape == (308 + 45 + 5 + 3,)
+    assert feats[-3] < 0.05  # the grip lies across the door
+    assert np.allclose(feats[-2:], organised)
+
+
 def test_alpha_is_enforced():
     assert check_alpha(0.3) == 0.3
     for bad in (0.2, 0.5, 0.1, 0.7):

@@ -23,6 +23,7 @@ from ..cloud import PointCloud
 from ..errors import ConfigError, DoorkitError, InputError
 from ..planning.grasp_way import finger_points
 from ..recognition import hinge_side as hs
+from ..recognition import relief
 from ..recognition.library import VFHLibrary
 from ..recognition.matcher import UNKNOWN
 from ..recognition.parameters import (ALPHA_RANGE, PaperRule, TemplateRule, handle_frame, to_template)
@@ -211,12 +212,27 @@ def _jsonable(v):
 
 
 def combined_features(descriptor: np.ndarray, size_block: np.ndarray, extents: np.ndarray,
-                      heights: np.ndarray) -> np.ndarray:
-    """(308 + 45 + 5,) float32: VFH / 100, its size block / 100, cuboid extents (dm),
-    the 95th-percentile and median standoff from the door (dm). Scaled so that the
-    scale-aware cues weigh like histogram bins."""
-    return np.concatenate([descriptor / 100.0, size_block / 100.0, np.asarray(extents) * 10.0,
-                           [np.percentile(heights, 95) * 10.0, np.median(heights) * 10.0]]).astype(np.float32)
+                      heights: np.ndarray, uprightness: float | None = None,
+                      mount_relief: np.ndarray | None = None) -> np.ndarray:
+    """(308 + 45 + 5 [+ 3],) float32: VFH / 100, its size block / 100, cuboid extents (dm),
+    the 95th-percentile and median standoff from the door (dm); then, when given, the
+    handle's uprightness (|axis 1 . up|: levers and push bars lie across the door, pull
+    handles either way) and the two ends' shares of raised mounting points
+    (relief.end_relief).
+    Scaled so that the scale-aware cues weigh like histogram bins."""
+    parts = [descriptor / 100.0, size_block / 100.0, np.asarray(extents) * 10.0,
+             [np.percentile(heights, 95) * 10.0, np.median(heights) * 10.0]]
+    if uprightness is not None and mount_relief is not None:
+        parts += [[uprightness], mount_relief]
+    return np.concatenate(parts).astype(np.float32)
+
+
+def _rows_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a),) bool: the row of a (N, 3) is one of the rows of b (M, 3), exactly."""
+    def rows(x):
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        return x.view(np.dtype((np.void, x.dtype.itemsize * x.shape[1]))).ravel()
+    return np.isin(rows(a), rows(b))
 
 
 def _unit(v):
@@ -276,9 +292,35 @@ class DoorPipeline:
             pts, nrm = pts[sel], nrm[sel]
         desc = vfh(pts, nrm)
         size = vfh(pts, nrm, size_component=True)[F4]
-        feats = combined_features(desc, size, cub.extents, handle.heights)
+        feats = combined_features(desc, size, cub.extents, handle.heights, abs(cub.rotation[:, 0] @ up),
+                                  self._end_relief(cloud, door, handle, cub, images))
         _lap(timing, "features", t)
         return Observation(door, handle, cub, desc, feats, up, cloud)
+
+    def _end_relief(self, cloud: PointCloud, door: Door, handle: HandleCluster, cub, images=None) -> np.ndarray:
+        """end_relief of the points around the handle cluster (the cluster's box grown by
+        the relief regions' reach, inside the door's edges, the cluster left out). For an
+        organised cloud (images: organized_images) the box is a window of the image."""
+        reach = relief.END_OUTSIDE + relief.HALF_WIDTH
+        if images is not None and handle.pixels is not None:
+            h, w = images[1].shape
+            rows, cols = np.divmod(handle.pixels, w)
+            # Pixels per metre at the handle, from its own extent in both.
+            hp = handle.points
+            scale = max((np.ptp(cols) + 1) / max(np.ptp(hp[:, 0]), 1e-3), (np.ptp(rows) + 1) / max(np.ptp(hp[:, 1]), 1e-3))
+            pad = int(np.ceil(reach * scale)) + 3
+            r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, h)
+            c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, w)
+            ok = images[1][r0:r1, c0:c1].copy()
+            ok[rows - r0, cols - c0] = False
+            q = images[0][r0:r1, c0:c1][ok].astype(np.float64)
+        else:
+            lo, hi = handle.points.min(axis=0) - reach, handle.points.max(axis=0) + reach
+            p = cloud.points
+            idx = np.flatnonzero((p[:, 0] > lo[0]) & (p[:, 0] < hi[0]) & (p[:, 1] > lo[1]) & (p[:, 1] < hi[1]))
+            q = p[idx[~_rows_in(p[idx], handle.points)]].astype(np.float64)
+        q = q[door.inside(q, self.config.handle.edge_margin)]
+        return relief.end_relief(cub.to_local(q), door.heights(q), float(cub.extents[0]))
 
     @staticmethod
     def _up(door: Door) -> np.ndarray:
@@ -307,11 +349,14 @@ class DoorPipeline:
             score = float(proba.max())
         else:
             clf = lib.classifier(rc.classifier)
-            label = str(clf.predict(obs.features[None])[0])
+            # A library built before the uprightness and relief cues has the older leading
+            # columns only.
+            x = obs.features[None, :lib.features.shape[1]]
+            label = str(clf.predict(x)[0])
             score = 1.0
             if hasattr(clf, "predict_proba"):
                 try:
-                    score = float(clf.predict_proba(obs.features[None])[0].max())
+                    score = float(clf.predict_proba(x)[0].max())
                 except AttributeError:
                     score = 1.0
             if rc.reject_threshold is not None:

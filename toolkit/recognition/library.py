@@ -1,10 +1,11 @@
 """The handle library the recogniser matches against, stored as one .npz file.
 
 Per entry (one training scan): its VFH (308,), the combined feature vector (VFH, the VFH
-size block, cuboid extents, standoff from the door), its handle type, the ground truth
-carried by the template rule (rotation centre and grasp point in template coordinates of
-the entry's own cuboid, length / extent 1, grip radius) and its scan id. Provenance (dataset,
-split, config, date) is kept as a JSON string.
+size block, cuboid extents, standoff from the door, uprightness, the mounting's relief at
+the two ends; see toolkit.perception.pipeline.combined_features), its handle type, the
+ground truth carried by the template rule (rotation centre and grasp point in template
+coordinates of the entry's own cuboid, length / extent 1, grip radius) and its scan id.
+Provenance (dataset, split, config, date) is kept as a JSON string.
 """
 from __future__ import annotations
 
@@ -37,9 +38,10 @@ def make_classifier(kind: str = "svc", random_state: int = 0, n_samples: int | N
     an RBF SVC (default), a random forest or histogram gradient boosting.
 
     For the SVC the 353 histogram bins are reduced to HISTOGRAM_COMPONENTS principal
-    components and the few scale cues (extents, standoff) weighted by CUE_WEIGHT: left as
-    they are, the bins swamp the cues in the RBF distance (measured on the standard
-    dataset: 95.3 % test / 94.8 % test_unseen accuracy without, 96.0 % / 96.5 % with).
+    components and the few other cues (extents, standoff, uprightness, end relief) weighted
+    by CUE_WEIGHT: left as they are, the bins swamp the cues in the RBF distance (measured
+    on the standard dataset, scale cues only: 95.3 % test / 94.8 % test_unseen accuracy
+    without, 96.0 % / 96.5 % with).
     n_samples: size of the training set, so that a small library asks for no more
     components than it has entries."""
     from sklearn.compose import ColumnTransformer
