@@ -3,7 +3,7 @@ dataset, per handle type and opening, and the real-time factor (simulated / wall
 trial, one process, i.e. one core; with and without the perception pipeline's time), over
 the trials that executed a plan.
 
-    .venv/bin/python -m evaluation.benchmarks.bench_trials [DATASET] [--count N] [--out DIR]
+    .venv/bin/python -m evaluation.benchmarks.bench_trials [DATASET] [--count N] [--out DIR] [--seed S]
 """
 from __future__ import annotations
 
@@ -21,10 +21,11 @@ def main(argv=None) -> int:
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=None, help="keep trials.parquet and the report here (resumable)")
+    ap.add_argument("--seed", type=int, default=0, help="start pose and sensor noise seed")
     args = ap.parse_args(argv)
     from toolkit.trials.batch import report, run_batch, wilson
     out = args.out or tempfile.mkdtemp(prefix="bench_trials_")
-    df = run_batch(args.dataset, args.count, out, workers=args.workers, both=True, progress=None)
+    df = run_batch(args.dataset, args.count, out, workers=args.workers, both=True, seed=args.seed, progress=None)
     rep = report(df)
     print(f"dataset {args.dataset}, {args.count} scenes, trials in {out}")
     for mode in ("perception", "oracle"):

@@ -10,7 +10,9 @@ Grasping is by contact and friction: the fingers close with force-limited positi
 (targets past the handle, so they stall at the data-sheet moment) and the pads' friction
 carries the handle. During the handle turn and the door swing the arm joints are driven
 with reduced moments and a soft position gain, so an axis estimated a few millimetres off
-bends the arm's path instead of tearing the handle. With ``hold='constraint'`` a fixed
+bends the arm's path instead of tearing the handle; a lever or knob is turned
+force-guided (`Executor._turn`), the hand giving way to the force the handle exerts on it, as
+a wrist force sensor reads it (`Executor.hand_force`). With ``hold='constraint'`` a fixed
 constraint between the hand and the handle is added, but only once the fingers touch the
 handle; ``Executor.constraint_used`` records it.
 
@@ -134,6 +136,7 @@ class Executor:
             j for j in range(pb.getNumJoints(scene.body, physicsClientId=self.client))
             if labels.get(pb.getJointInfo(scene.body, j, physicsClientId=self.client)[12].decode())
             in ("floor", "wall", "frame", "distractor")}
+        self._tcp_link = robot.link_index[Robot.TCP_LINK]
         idx = robot.ik_q
         self._idx = idx
         self._pb_idx = robot.joint_indices[idx].tolist()
@@ -187,7 +190,11 @@ class Executor:
                 self.max_penetration = max(self.max_penetration, -c[8])
         forces = gripper.finger_contact_forces(self.robot, self.scene.body)
         self.max_force = max(self.max_force, max(forces.values()))
-        self.executed_tcp.append(self.robot.tcp_pose(q)[:3, 3])
+        # The simulator's forward kinematics of the measured state: the same pose as
+        # Robot.tcp_pose(q), at a fraction of its cost 30 times a second.
+        tcp = pb.getLinkState(self.robot.body, self._tcp_link, computeForwardKinematics=True,
+                              physicsClientId=self.client)[4]
+        self.executed_tcp.append(np.array(tcp))
         if self.on_sample is not None:
             self.on_sample(Sample(self.t, q, self.q_cmd.copy(), self.mech.door_angle, self.mech.handle_position,
                                   forces, self.step_name, self.mech.latched))

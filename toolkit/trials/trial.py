@@ -1,9 +1,13 @@
 """One full door-opening trial: scene from a dataset, robot at a sampled start, Kinect scan,
 perception (or ground truth), HTN plan, execution in pybullet, verdict.
 
+With perception in the loop the robot first drives up to a second, closer look (base only,
+arm stowed, simulated like every other motion) and plans from the merge of both scans
+(`toolkit.planning.look`); the oracle plans from the start.
+
 Frames: world z up, wall face y = 0, robot at y < 0 facing +y (base yaw about pi/2). The
-scan and the perception record are in the camera optical frame; the plan is in the robot's
-base frame at scan time. Lengths metres, angles radians unless a name says _deg; times s.
+scan and the perception record are in the camera optical frame of the scan the plan came
+from; the plan is in the robot's base frame at that scan's time. Lengths metres, angles radians unless a name says _deg; times s.
 """
 from __future__ import annotations
 
