@@ -395,6 +395,9 @@ def test_look_pose_faces_the_leaf_from_the_look_distance(htype, side):
     shift = float((cam[:3, 3] - np.asarray(gt["grasp_point"])) @ lateral)
     want = 0.0 if htype == "push_bar" else (look.HANDLE_TO_DOOR_MIDDLE if side == "right" else -look.HANDLE_TO_DOOR_MIDDLE)
     assert np.isclose(shift, want, atol=1e-6)
+    # Facing the middle of the door's outline instead (a handle seen where there is none).
+    middle = _camera_at(look.look_base_pose({**view, "status": "ok"}, T_wc, _base_camera_mount(), on_handle=False))
+    assert np.isclose(float((middle[:3, 3] - np.asarray(gt["door_plane_point"])) @ lateral), 0.0, atol=1e-6)
     assert look.look_base_pose({"status": "no_door", "door_plane_normal": None}, T_wc, _base_camera_mount()) is None
 
 

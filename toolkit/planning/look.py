@@ -66,11 +66,12 @@ def hinge_credible(record: Mapping[str, Any], up_camera) -> bool:
 
 
 def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base_camera: np.ndarray,
-                   distance: float = LOOK_DISTANCE) -> tuple[float, float, float] | None:
+                   distance: float = LOOK_DISTANCE, on_handle: bool = True) -> tuple[float, float, float] | None:
     """World base pose (x, y, yaw) from which the camera (mounted at T_base_camera in the
-    base) faces the perceived door from `distance` (m), centred on the leaf's middle as
-    far as the record tells it: the handle shifted HANDLE_TO_DOOR_MIDDLE toward the hinge,
-    or the door's own middle when no handle was found. None without a door plane."""
+    base) faces the perceived door from `distance` (m) in front of its plane, centred on
+    the leaf's middle as far as the record tells it: the handle shifted
+    HANDLE_TO_DOOR_MIDDLE toward the hinge, or (no handle found, or on_handle False) the
+    middle of the door's outline. None without a door plane."""
     if record is None or record.get("door_plane_normal") is None:
         return None
     T = np.asarray(T_world_camera, float)
@@ -82,7 +83,7 @@ def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base
     plane_point = T[:3, :3] @ np.asarray(record["door_plane_point"], float) + T[:3, 3]
     if np.dot(T[:2, 3] - plane_point[:2], n[:2]) < 0:
         n = -n  # toward the robot
-    if usable(record):
+    if on_handle and usable(record):
         c = T[:3, :3] @ np.asarray(record["grasp_point"], float) + T[:3, 3]
         if record["type"] != "push_bar" and record.get("hinge_side") in ("left", "right"):
             right = np.cross([0.0, 0.0, 1.0], n)  # the robot's right as it faces the door

@@ -341,7 +341,8 @@ def _perceive(res: TrialResult, scan: dict[str, Any], intr: Intrinsics, scan_id:
 def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, intr: Intrinsics,
                  cfg: DatasetConfig, rng: np.random.Generator, scan_id: str) -> dict[str, Any]:
     """Drive the base (arm stowed) to look.look_base_pose in front of the perceived door,
-    scan again, and merge both looks (look.merge_looks); res.scan becomes the closer
+    scan again (once more, facing the middle of the leaf's outline, when that scan shows no
+    handle), and merge with the first look (look.merge_looks); res.scan becomes the closer
     scan. Returns the merged record, in the closer scan's camera frame. Without a door
     plane in the first look, or when the base cannot get there, the first record stays."""
     robot = ex.robot
@@ -351,20 +352,35 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
     if pose is None:
         ex.log("look", "no door plane in the first look: no second look")
         return first
-    q = ex.q_cmd.copy()
-    q[robot.base_q] = pose
     ex.step_name = "look"
     try:
-        ex.move_to(q, settle=0.3)
+        scan, second = _look_from(ex, pose, res, scene, intr, cfg, rng, scan_id)
+        ex.log("look", f"closer scan: {second['status']} {second.get('type')}")
+        if not look.usable(second):
+            # Centred on a handle seen where there is none (or beside the leaf's middle):
+            # once more, centred on the middle of the leaf's outline in the first look.
+            pose = look.look_base_pose(first, T_w1, T_base_camera, on_handle=False)
+            scan3, third = _look_from(ex, pose, res, scene, intr, cfg, rng, scan_id)
+            ex.log("look", f"scan facing the leaf's middle: {third['status']} {third.get('type')}")
+            if look.usable(third):
+                scan, second = scan3, third
     except ExecutionFailure as e:
-        ex.log("look", f"no second look: {e}")
+        ex.log("look", f"no closer look: {e}")
         return first
-    scan = _scan(scene, robot, intr, cfg, rng, ex.t)
-    second = _perceive(res, scan, intr, scan_id)
     merged, how = look.merge_looks(first, T_w1, second, scan["T_world_camera"])
-    ex.log("look", f"closer scan: {second['status']} {second.get('type')}; planning from: {how}")
+    ex.log("look", f"planning from: {how}")
     res.scan = scan
     return merged
+
+
+def _look_from(ex: Executor, pose, res: TrialResult, scene, intr: Intrinsics, cfg: DatasetConfig,
+               rng: np.random.Generator, scan_id: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Drive the base to the world pose (x, y, yaw), arm as it is, and scan: (scan, record)."""
+    q = ex.q_cmd.copy()
+    q[ex.robot.base_q] = pose
+    ex.move_to(q, settle=0.3)
+    scan = _scan(scene, ex.robot, intr, cfg, rng, ex.t)
+    return scan, _perceive(res, scan, intr, scan_id)
 
 
 def _torn(scene, mech, ex) -> str:
