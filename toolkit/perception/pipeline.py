@@ -110,6 +110,7 @@ class ParametersConfig(_Strict):
     rule: Literal["paper", "template"] = "template"
     alpha: Annotated[float, Field(gt=ALPHA_RANGE[0], lt=ALPHA_RANGE[1])] = 0.3
     cuboid: Literal["door_aligned", "obb"] = "door_aligned"
+    front_percentile: float = Field(100.0, gt=50.0, le=100.0)  # handle box's front face
     template_neighbors: int = Field(6, ge=1)
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
@@ -285,7 +286,8 @@ class DoorPipeline:
         handle = self.handle_extractor.extract(cloud, door, images)
         t = _lap(timing, "handle", t)
         up = self._up(door)
-        cub = handle_frame(handle.points, door.normal, up, None, c.parameters.cuboid)
+        cub = handle_frame(handle.points, door.normal, up, None, c.parameters.cuboid,
+                           c.parameters.front_percentile)
         pts, nrm = handle.points, handle.normals
         if len(pts) > c.recognition.max_vfh_points:
             sel = np.linspace(0, len(pts) - 1, c.recognition.max_vfh_points).astype(np.int64)
@@ -463,7 +465,8 @@ class DoorPipeline:
         else:
             a = np.cross(obs.up, door.normal)
             toward = a if side == "right" else -a
-        cub = handle_frame(obs.handle.points, door.normal, obs.up, toward, self.config.parameters.cuboid)
+        cub = handle_frame(obs.handle.points, door.normal, obs.up, toward, self.config.parameters.cuboid,
+                           self.config.parameters.front_percentile)
         paper = self.paper_rule.apply(label, cub)
         rules = {"paper": paper}
         if len(nn):
@@ -551,7 +554,8 @@ def library_entry(pipeline: DoorPipeline, cloud: PointCloud, gt: dict) -> dict:
     door = obs.door
     a = np.cross(obs.up, door.normal)
     toward = a if gt["hinge_side"] == "right" else -a
-    cub = handle_frame(obs.handle.points, door.normal, obs.up, toward, pipeline.config.parameters.cuboid)
+    cub = handle_frame(obs.handle.points, door.normal, obs.up, toward, pipeline.config.parameters.cuboid,
+                       pipeline.config.parameters.front_percentile)
     rc = gt.get("rotation_center")
     gp = np.asarray(gt["grasp_point"], dtype=np.float64)
     fingers = np.asarray(gt["finger_points"], dtype=np.float64)

@@ -37,7 +37,8 @@ def check_alpha(alpha: float) -> float:
 
 
 def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
-                 toward_hinge: np.ndarray | None = None, method: str = "door_aligned") -> Cuboid:
+                 toward_hinge: np.ndarray | None = None, method: str = "door_aligned",
+                 front_percentile: float = 100.0) -> Cuboid:
     """The handle's cuboid in the module's frame (see the module docstring).
 
     points: (N >= 4, 3) handle points. door_normal: (3,) unit, toward the sensor. up: (3,)
@@ -45,6 +46,9 @@ def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
     the hinge edge, or None (then axis 1 of a handle across the door points image-right).
     method: "door_aligned" (axis 3 = door normal, axis 1 = in-plane principal direction) or
     "obb" (fit_cuboid's minimal box; its axis nearest the door normal becomes axis 3).
+    front_percentile: the front face (the box's end along axis 3) at this percentile of the
+    points' axis-3 coordinates; below 100 the box ignores the farthest-proud noise of a
+    depth sensor, whose maximum over hundreds of points stands ~2 sigma out.
     """
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or len(p) < 4:
@@ -76,6 +80,8 @@ def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
     rot = np.column_stack([a1, np.cross(a3, a1), a3])
     local = p @ rot
     lo, hi = local.min(axis=0), local.max(axis=0)
+    if front_percentile < 100.0:
+        hi[2] = np.percentile(local[:, 2], front_percentile)
     return Cuboid(center=rot @ ((lo + hi) / 2.0), rotation=rot, extents=hi - lo)
 
 
