@@ -1,5 +1,9 @@
 # Pipeline parameters of `doorkit recognize` and `doorkit library build`.
 # Metres, RGB units (0-255) and pixels; unknown keys are rejected.
+sensor:                # the depth sensor (Kinect v1) whose noise sets the door and handle thresholds
+  focal_px: 580.0              # focal length (px)
+  baseline: 0.075              # projector-camera baseline (m)
+  disparity_subpixel: 8        # disparity steps per pixel
 pass_through:          # pcl::PassThrough on z (depth), metres
   z_min: 0.3
   z_max: 4.5
@@ -22,6 +26,7 @@ door:
   min_run_fraction: 0.5
   voxel_size: 0.01             # voxel grid for unorganised clouds (m)
   min_door_points: 300
+  edge_noise_k: 1.5            # leaf pixels: or below this many sigma of the sensor's depth noise
   hinge_offset: 0.0            # hinge axis offset outward from the visible edge (m)
 handle:
   min_height: 0.01             # band above the door plane (m)
@@ -38,9 +43,6 @@ handle:
   noise_k: 2.5                 # organised scans: proud only above noise_k x the sensor's depth noise at that range
   max_vertical_extent: 0.5     # longer components are casing, not handles (m)
   max_horizontal_extent: 1.0   # (m); a push bar spans at most ~0.9 m
-  focal_px: 580.0              # depth sensor (Kinect v1) for that noise: focal length (px),
-  baseline: 0.075              # projector-camera baseline (m),
-  disparity_subpixel: 8        # disparity resolution (1/px)
 recognition:
   method: combined             # vfh_nn (paper: chi-square k-NN) | combined (classifier)
   n_neighbors: 6

@@ -69,6 +69,7 @@ class DoorStageConfig(_Strict):
     min_run_fraction: float = Field(0.5, ge=0, le=1)
     voxel_size: float = Field(0.01, gt=0)
     min_door_points: int = Field(300, ge=3)
+    edge_noise_k: float = Field(1.5, ge=0)  # leaf-run test widens to this many sigma of depth noise
     hinge_offset: float = 0.0  # m, added along the outward in-plane normal of the hinge edge
 
 
@@ -87,9 +88,6 @@ class HandleStageConfig(_Strict):
     noise_k: float = Field(2.5, ge=0)
     max_vertical_extent: float = Field(0.5, gt=0)
     max_horizontal_extent: float = Field(1.0, gt=0)
-    focal_px: float = Field(KINECT_FOCAL_PX, gt=0)  # depth sensor, for the noise floor
-    baseline: float = Field(KINECT_BASELINE, gt=0)  # m
-    disparity_subpixel: int = Field(KINECT_DISPARITY_SUBPIXEL, ge=1)
 
 
 class RecognitionConfig(_Strict):
@@ -123,7 +121,16 @@ class ParametersConfig(_Strict):
         return v
 
 
+class SensorModelConfig(_Strict):
+    """The depth sensor whose noise sets the door and handle thresholds (Kinect v1)."""
+
+    focal_px: float = Field(KINECT_FOCAL_PX, gt=0)
+    baseline: float = Field(KINECT_BASELINE, gt=0)  # m, projector to camera
+    disparity_subpixel: int = Field(KINECT_DISPARITY_SUBPIXEL, ge=1)  # disparity steps per px
+
+
 class PipelineConfig(_Strict):
+    sensor: SensorModelConfig = SensorModelConfig()
     pass_through: PassThroughConfig = PassThroughConfig()
     door: DoorStageConfig = DoorStageConfig()
     handle: HandleStageConfig = HandleStageConfig()
@@ -249,8 +256,9 @@ class DoorPipeline:
         self.config = config or PipelineConfig()
         self.library = library
         c = self.config
-        self.door_detector = DoorDetector(**c.door.model_dump(exclude={"hinge_offset"}))
-        self.handle_extractor = HandleExtractor(**c.handle.model_dump())
+        sensor = c.sensor.model_dump()
+        self.door_detector = DoorDetector(**c.door.model_dump(exclude={"hinge_offset"}), **sensor)
+        self.handle_extractor = HandleExtractor(**c.handle.model_dump(), **sensor)
         self.paper_rule = PaperRule(c.parameters.alpha, {k: v.model_dump() for k, v in c.parameters.offsets.items()})
         self.template_rule = TemplateRule()
         self._by_type: dict = {}
