@@ -17,6 +17,8 @@ Sides are "left" / "right" of the image.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 LATCH_EDGE_MAX = 0.3  # m: handles sit within this of the latch edge; the hinge edge is farther
@@ -118,11 +120,9 @@ def _median3(v: np.ndarray) -> np.ndarray:
     # Median over each bin and its two neighbours, ignoring empty (NaN) bins; empty stays empty.
     pad = np.r_[v[:1], v, v[-1:]]
     win = np.lib.stride_tricks.sliding_window_view(pad, 3)
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            out = np.nanmedian(win, axis=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-empty windows
+        out = np.nanmedian(win, axis=1)
     out[np.isnan(v)] = np.nan
     return out
 
