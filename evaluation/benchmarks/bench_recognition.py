@@ -7,7 +7,8 @@ Prints, per split: detection rate, handle-type accuracy of both recognisers ('vf
 paper's chi-square k-NN, and 'combined', the classifier on VFH + scale cues), rotation-centre
 and grasp-point 3-D errors (median, 90th percentile, mm) of both parameter rules, hinge-axis
 direction error (deg), distance of the true hinge line point at handle height from the
-estimated line (mm; see evaluation.errors), hinge-side accuracy, and the per-stage median timing (ms).
+estimated line (mm; see evaluation.errors), hinge-side accuracy (also by true handle type), the
+default recogniser's type errors by true and predicted type, and the per-stage median timing (ms).
 """
 from __future__ import annotations
 
@@ -38,6 +39,8 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
     err = defaultdict(list)
     timing = defaultdict(list)
     status = defaultdict(int)
+    confusions = defaultdict(int)  # (true, predicted) of the default recogniser's errors
+    side_by_type = defaultdict(list)
     n = 0
     for row, scan in iter_dataset_scans(dataset, (split,)):
         n += 1
@@ -61,6 +64,8 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
                 tm["recognition"] = (time.perf_counter() - t) * 1000
             acc[m].append(labels[m][0] == gt["type"])
         label, _, nn = labels[config.recognition.method]
+        if label != gt["type"]:
+            confusions[(gt["type"], label)] += 1
         res = Recognition()
         t = time.perf_counter()
         if label != "unknown":
@@ -77,12 +82,14 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
                 err[f"rc_{rule}"].append(e[f"err_rotation_center_{rule}"])
             err[f"gp_{rule}"].append(e[f"err_grasp_point_{rule}"])
         err["side"].append(bool(e["hinge_side_correct"]))
+        side_by_type[gt["type"]].append(bool(e["hinge_side_correct"]))
         if np.isfinite(e["err_hinge_direction_deg"]):
             err["hinge_deg"].append(e["err_hinge_direction_deg"])
         # A scan without an estimated axis counts as infinitely far off in the percentiles.
         hm = e["err_hinge_line_distance"]
         err["hinge_mm"].append(1000 * hm if np.isfinite(hm) else np.inf)
-    return {"n": n, "acc": acc, "err": err, "timing": timing, "status": dict(status)}
+    return {"n": n, "acc": acc, "err": err, "timing": timing, "status": dict(status),
+            "confusions": dict(confusions), "side_by_type": dict(side_by_type)}
 
 
 def report(split: str, r: dict) -> None:
@@ -97,7 +104,10 @@ def report(split: str, r: dict) -> None:
     print(f"  hinge direction error: median {_pct(e['hinge_deg'], 50):.2f} deg  p90 {_pct(e['hinge_deg'], 90):.2f} deg")
     hm = np.asarray(e["hinge_mm"])
     print(f"  hinge line distance at handle height: median {np.median(hm):.1f} mm  p90 {np.percentile(hm, 90):.1f} mm")
-    print(f"  hinge side accuracy: {100 * np.mean(e['side']):.2f} %")
+    print(f"  hinge side accuracy: {100 * np.mean(e['side']):.2f} %  (by true type: "
+          + ", ".join(f"{t} {100 * np.mean(v):.1f}" for t, v in sorted(r["side_by_type"].items())) + ")")
+    worst = sorted(r["confusions"].items(), key=lambda kv: -kv[1])
+    print("  type errors (true -> predicted): " + (", ".join(f"{t} -> {p} {k}" for (t, p), k in worst) or "none"))
     print("  median timing (ms): " + "  ".join(f"{k} {np.median(r['timing'][k]):.1f}"
                                                for k in STAGES + ("total",) if k in r["timing"]))
 
