@@ -53,6 +53,6 @@ parameters:
   rule: template               # paper | template
   alpha: 0.3                   # grasp point at alpha * length from the free end, 0.2 < alpha < 0.5
   cuboid: door_aligned         # door_aligned | obb (fit_cuboid)
-  front_percentile: 100.0      # the handle box's front face at this percentile of the standoff (noise-robust)
+  front_percentile: 90.0       # the handle box's front face at this percentile of the standoff (noise-robust)
   template_neighbors: 6
   offsets: {}

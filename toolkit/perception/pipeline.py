@@ -108,7 +108,7 @@ class ParametersConfig(_Strict):
     rule: Literal["paper", "template"] = "template"
     alpha: Annotated[float, Field(gt=ALPHA_RANGE[0], lt=ALPHA_RANGE[1])] = 0.3
     cuboid: Literal["door_aligned", "obb"] = "door_aligned"
-    front_percentile: float = Field(100.0, gt=50.0, le=100.0)  # handle box's front face
+    front_percentile: float = Field(90.0, gt=50.0, le=100.0)  # handle box's front face
     template_neighbors: int = Field(6, ge=1)
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
