@@ -254,6 +254,15 @@ def test_fingers_switch_way_and_grip_a_bar_in_simulation(client, tmp_path):
         forces = gripper.finger_contact_forces(r, bar)
         assert set(forces) == {"finger_1", "finger_2", "thumb"}
         assert all(f > 1.0 for f in forces.values()), forces
+        # The pads touch the bar's surface, the thumb opposite the two fingers: across
+        # the approach, midway between them lies the bar's axis (the bar's height here).
+        touch = gripper.finger_contact_points(r, bar)
+        assert set(touch) == {"finger_1", "finger_2", "thumb"}
+        for p in touch.values():
+            assert np.hypot(p[0] - T[0, 3], p[2] - T[2, 3]) == pytest.approx(0.012, abs=0.003)
+        assert (touch["thumb"][2] - T[2, 3]) * (touch["finger_1"][2] - T[2, 3]) < 0
+        mid = 0.5 * (touch["thumb"] + 0.5 * (touch["finger_1"] + touch["finger_2"]))
+        assert mid[2] == pytest.approx(T[2, 3], abs=0.002)
         pos = gripper.hand_joint_positions(r)
         # The bar stops the fingers short of their targets: the grip is force limited.
         assert pos["sdh_thumb_proximal"] < gripper.CLOSE_PROXIMAL - 0.1

@@ -111,22 +111,40 @@ def finger_links(finger: str) -> tuple[str, ...]:
     return (f"{p}_knuckle", f"{p}_proximal_link", f"{p}_distal_link", f"{p}_pad")
 
 
+def _finger_contacts(robot, other_body: int, other_link: int | None):
+    """(finger, pybullet contact point) for every contact of a finger with `other_body`
+    (only its link `other_link` when given), as of the last simulation step."""
+    kw = {} if other_link is None else {"linkIndexB": other_link}
+    for finger in model.FINGERS:
+        for link in finger_links(finger):
+            for c in pb.getContactPoints(bodyA=robot.body, bodyB=other_body, linkIndexA=robot.link_index[link],
+                                         physicsClientId=robot.client, **kw):
+                yield finger, c
+
+
 def finger_contact_forces(robot, other_body: int, other_link: int | None = None) -> dict[str, float]:
     """Finger name -> summed normal contact force (N) between that finger and `other_body`.
 
     other_link: restrict to one link of the other body (e.g. the handle link of a door); by
     default all its links count. Forces are those of the last simulation step.
     """
-    out = {}
-    for finger in model.FINGERS:
-        total = 0.0
-        for link in finger_links(finger):
-            kw = {} if other_link is None else {"linkIndexB": other_link}
-            for c in pb.getContactPoints(bodyA=robot.body, bodyB=other_body, linkIndexA=robot.link_index[link],
-                                         physicsClientId=robot.client, **kw):
-                total += c[9]
-        out[finger] = total
+    out = {f: 0.0 for f in model.FINGERS}
+    for finger, c in _finger_contacts(robot, other_body, other_link):
+        out[finger] += c[9]
     return out
+
+
+def finger_contact_points(robot, other_body: int, other_link: int | None = None,
+                          min_force: float = 0.5) -> dict[str, np.ndarray]:
+    """Finger name -> where it touches `other_body` (world, m): the normal-force-weighted
+    mean of its contact points, as the tactile pads of the SDH report it; fingers pressing
+    less than min_force (N) in all are left out."""
+    acc: dict[str, list] = {}
+    for finger, c in _finger_contacts(robot, other_body, other_link):
+        a = acc.setdefault(finger, [np.zeros(3), 0.0])
+        a[0] = a[0] + c[9] * np.asarray(c[6], float)
+        a[1] += c[9]
+    return {f: p / w for f, (p, w) in acc.items() if w >= min_force}
 
 
 def hand_joint_positions(robot) -> dict[str, float]:

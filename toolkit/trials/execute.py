@@ -84,6 +84,11 @@ def _pose(p, R) -> np.ndarray:
     return T
 
 
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
 def _yaw_pose(x: float, y: float, yaw: float) -> np.ndarray:
     T = np.eye(4)
     c, s = math.cos(yaw), math.sin(yaw)
@@ -541,13 +546,45 @@ class Executor:
                      offset=offset.tolist())
         self.wait(0.1)
 
+    def _lever_turned_by_grasp(self, p) -> float | None:
+        """How far (rad, positive = unlatching) the closing hand has already turned a lever,
+        from where its pads touch it: the two fingers lie along the lever (the isosceles
+        grasp way spreads them along the grip), so the line through their contacts is the
+        lever's; its angle about the spindle axis is measured from the lever's rest
+        direction, horizontal (levers rest level), toward the plan's grasp point from its
+        rotation centre. Directions only, so an offset of the perceived grasp point does not
+        read as a turn. None unless both fingers touch."""
+        touch = gripper.finger_contact_points(self.robot, self.scene.body, self.handle_link)
+        if "finger_1" not in touch or "finger_2" not in touch:
+            return None
+        grasp = next(s.params for s in self._steps if s.name == "grasp")["tcp_position"]
+        c, k = self.world(p["axis_point"]), _unit(self.world_R(p["axis"]))
+        a = np.cross(k, [0.0, 0.0, 1.0])
+        if a @ (self.world(grasp) - c) < 0:
+            a = -a
+        d = touch["finger_1"] - touch["finger_2"]
+        d = d - (d @ k) * k
+        if np.linalg.norm(d) < 0.01:
+            return None
+        if a @ d < 0:
+            d = -d
+        return float(math.atan2(np.cross(a, d) @ k, a @ d))
+
     def do_unlatch(self, p) -> None:
         if p.get("kind") == "turn":
             # Turned past the plan's angle: the compliant arm lags the arc, and the handle's
             # stop (not the arm) ends the turn.
             self.planned_paths["unlatch"] = np.array([self.world(w) for w in p["waypoints"]])
             over = UNLATCH_OVERTURN if self.hold == "contact" else UNLATCH_OVERTURN_HELD
-            self._turn(p, over * p["angle"])
+            angle = over * p["angle"]
+            pre = self._lever_turned_by_grasp(p) if self.handle_type == "lever" else None
+            if pre is not None and pre > PRETURN_MIN:
+                # A lever pressed down by the closing fingers is that much nearer its stop:
+                # the turn ends at the same lever angle.
+                angle -= min(pre, 0.5 * angle)
+                self.log("unlatch", f"the grasp has turned the lever {math.degrees(pre):.1f} deg already: "
+                                    f"turning {math.degrees(angle):.1f} deg", pre_turn=pre)
+            self._turn(p, angle)
         else:
             self._arc(p, "unlatch", seg_time=0.12, base_weight=50.0)
         self.wait(0.2)
@@ -658,6 +695,20 @@ class Executor:
         qs, pts = self._line(here, here - back * T_now[:3, 2], T_now[:3, :3], 5, "release", base_weight=50.0)
         self.planned_paths["release"] = pts
         self.follow(qs, seg_time=0.1)
+        for _ in range(RELEASE_RETRIES):
+            # A finger still feels the handle (caught round a bar): open wider and back off again.
+            if not self.touching(1, threshold=0.1):
+                break
+            self.log("release", "a finger still touches the handle: the hand opens wider and backs off again")
+            self.fingers(gripper.close_targets(self.way, PRESHAPE_PROXIMAL * 2.5, 0.0))
+            self.wait(0.3)
+            T = self.robot.tcp_pose(self.q_cmd)
+            back_T = T.copy()
+            back_T[:3, 3] = T[:3, 3] - back * T[:3, 2]
+            q, ok, _ = self.robot.solve_ik(back_T, self.q_cmd, base_weight=50.0, restarts=1)
+            if not ok:
+                break
+            self.move_to(q, settle=0.1)
 
     def do_reposition(self, p) -> None:
         """Base to the plan's placement with the arm folded, the arm unfolded to a point
@@ -814,6 +865,9 @@ UNLATCH_OVERTURN_HELD = 1.08
 # approach) before a grasp: about 11 cm between the pads, wide enough round any generated
 # grip, narrow enough to stay clear of the frame beside a handle near the latch edge.
 PRESHAPE_PROXIMAL = -math.radians(20.0)
+# rad: a smaller lever angle read from the pads' touch (Executor._lever_turned_by_grasp) is
+# within the reading's own error (a millimetre over the fingers' 4 cm spread).
+PRETURN_MIN = 0.03
 # Force-guided turn (Executor._turn): forces across the spindle axis below the deadband (N)
 # are the handle's return spring and friction; beyond it the hand gives way by the
 # admittance (m/N), at most TURN_STEP_MAX per waypoint and TURN_OFFSET_MAX in all (m).
@@ -827,6 +881,7 @@ SWING_RATE = 0.2  # rad/s, mean door speed while the base is carried round the h
 HINGE_REFIT_ANGLE = math.radians(20.0)
 HINGE_REFIT_MAX = 0.6
 FAR_STANDOFF = 0.15
+RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
 REGRASP_OFFSETS = (-0.012, 0.012)  # m along the approach from the planned grasp point
 # m, base centre to the closed door's plane at least: half the base's depth, a few degrees of
 # heading, the frame's depth.
