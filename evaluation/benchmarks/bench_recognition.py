@@ -8,7 +8,9 @@ paper's chi-square k-NN, and 'combined', the classifier on VFH + scale cues), ro
 and grasp-point 3-D errors (median, 90th percentile, mm) of both parameter rules, hinge-axis
 direction error (deg), distance of the true hinge line point at handle height from the
 estimated line (mm; see evaluation.errors), hinge-side accuracy (also by true handle type), the
-default recogniser's type errors by true and predicted type, and the per-stage median timing (ms).
+default recogniser's type errors by true and predicted type, and the per-stage median timing
+(ms) of the default pipeline in this one process; its total runs from pass-through to
+parameters, without the second recogniser that runs only to be compared.
 """
 from __future__ import annotations
 
@@ -55,6 +57,7 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
             for m in pipes:
                 acc[m].append(False)
             continue
+        observe_ms = (time.perf_counter() - t0) * 1000
         status["ok"] += 1
         labels = {}
         for m, p in pipes.items():
@@ -71,7 +74,8 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
         if label != "unknown":
             default._parameters(obs, label, nn, res)
         tm["parameters"] = (time.perf_counter() - t) * 1000
-        tm["total"] = (time.perf_counter() - t0) * 1000
+        # The default pipeline's own time: the other recogniser runs here only to be compared.
+        tm["total"] = observe_ms + tm["recognition"] + tm["parameters"]
         for k, v in tm.items():
             timing[k].append(v)
         if label == "unknown":
