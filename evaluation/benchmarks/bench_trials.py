@@ -45,7 +45,10 @@ def main(argv=None) -> int:
                 print(f"    {t + ' ' + o_:<17} {int(g.success.sum())}/{len(g)} = {100 * g.success.mean():.1f} %")
         print("    causes: " + (", ".join(f"{k} {v}" for k, v in r["causes"].items()) or "none"))
         if "constraint_used" in r:
-            print(f"    contact-gated constraint used in {r['constraint_used']['trials']} of {o['n']} trials")
+            c = r["constraint_used"]
+            w, wo = c["success_with"], c["success_without"]
+            print(f"    contact-gated constraint used in {c['trials']} of {o['n']} trials "
+                  f"(success with {w['success']}/{w['n']}, without {wo['success']}/{wo['n']})")
     # Trials that executed a plan: one that stops at perception has simulated no more than
     # the drive to its second look, against the fixed cost of building the scene.
     ok = df[df.wall_time.notna() & (df.sim_time > 0) & (df.n_steps.fillna(0) > 0)]
