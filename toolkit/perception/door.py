@@ -101,12 +101,6 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
-def organized_images(cloud: PointCloud) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """PointCloud.organized_images: points (H, W, 3) float32 with NaN where there is no
-    point, valid (H, W) bool, colours (H, W, 3) uint8 or None."""
-    return cloud.organized_images()
-
-
 class DoorDetector:
     """Finds the door leaf and its vertical edges (see the module docstring).
 
@@ -166,9 +160,9 @@ class DoorDetector:
     # -- stages -------------------------------------------------------------------------
     def detect(self, cloud: PointCloud, images=None) -> Door:
         """The Door of `cloud` (camera optical frame). images: optional output of
-        organized_images(cloud), to avoid scattering twice. Raises NoDoorError."""
+        cloud.organized_images(). Raises NoDoorError."""
         if cloud.is_organized and cloud.colors is not None:
-            pts_img, valid, col_img = images if images is not None else organized_images(cloud)
+            pts_img, valid, col_img = images if images is not None else cloud.organized_images()
             return self._detect_organized(pts_img, valid, col_img)
         return self._detect_unorganized(cloud)
 

@@ -157,9 +157,9 @@ class HandleExtractor:
     def _trim_to_leaf(self, rr, cc, pts_img, height, door: Door) -> list[tuple[np.ndarray, np.ndarray]]:
         """The clusters of a piece left once its pixels outside the leaf's edges (and within
         edge_margin of them) are dropped; none when no edge was found."""
-        if (door.left is None or door.left.clipped) and (door.right is None or door.right.clipped):
-            return []
         keep = door.between_edges(pts_img[rr, cc].astype(np.float64), self.edge_margin)
+        if keep.all():
+            return []  # nothing to cut (no usable edge, or all inside): it failed as it is
         rr, cc = rr[keep], cc[keep]
         if len(rr) < self.min_cluster_size:
             return []
@@ -239,7 +239,8 @@ class HandleExtractor:
             if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
                 continue
             p = pts_img[rr, cc].astype(np.float64)
-            if np.percentile(door.heights(p), 95) < self.min_peak_height:
+            hh = door.heights(p)
+            if np.percentile(hh, 95) < self.min_peak_height:
                 continue
             centre = p.mean(axis=0, keepdims=True)
             if not door.within_outline(centre)[0]:
@@ -251,14 +252,13 @@ class HandleExtractor:
                 return rr, cc
             # Among those, prefer what has depth to it: a handle spans from its mounting to
             # its grip, a casing strip is a flat plateau.
-            hh = door.heights(p)
             spread = float(np.percentile(hh, 95) - np.percentile(hh, 5))
             if fallback is None or spread > fallback[0]:
                 fallback = (spread, (rr, cc))
         return None if fallback is None else fallback[1]
 
     def extract(self, cloud: PointCloud, door: Door, images=None) -> HandleCluster:
-        """The handle cluster. images: organized_images(cloud) for organised clouds.
+        """The handle cluster. images: cloud.organized_images() for organised clouds.
         Raises NoHandleError."""
         if cloud.is_organized and images is not None:
             pts_img, valid = images[0], images[1]

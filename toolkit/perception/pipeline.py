@@ -28,7 +28,7 @@ from ..recognition.library import VFHLibrary
 from ..recognition.matcher import UNKNOWN
 from ..recognition.parameters import (ALPHA_RANGE, PaperRule, TemplateRule, handle_frame, to_template)
 from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX
-from .door import Door, DoorDetector, NoDoorError, organized_images
+from .door import Door, DoorDetector, NoDoorError
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
 from .revolution import revolution_axis
@@ -277,11 +277,11 @@ class DoorPipeline:
         if cloud.is_organized:
             # On the image form: the organised stages need it anyway, and a scan decoded
             # from a depth image already has it.
-            images = organized_images(cloud)
+            images = cloud.organized_images()
             inside = pass_through(images[0], "z", limits)
             if np.count_nonzero(inside) != len(cloud):
                 cloud = cloud.select(inside.reshape(-1)[cloud.pixels])
-                images = organized_images(cloud)
+                images = cloud.organized_images()
         else:
             keep = pass_through(cloud.points, "z", limits)
             if not keep.all():
@@ -310,7 +310,7 @@ class DoorPipeline:
     def _end_relief(self, cloud: PointCloud, door: Door, handle: HandleCluster, cub, images=None) -> np.ndarray:
         """end_relief of the points around the handle cluster (the cluster's box grown by
         the relief regions' reach, inside the door's edges, the cluster left out). For an
-        organised cloud (images: organized_images) the box is a window of the image."""
+        organised cloud (images: PointCloud.organized_images) the box is a window of the image."""
         reach = relief.END_OUTSIDE + relief.HALF_WIDTH
         if images is not None and handle.pixels is not None:
             h, w = images[1].shape
