@@ -181,6 +181,83 @@ def test_end_relief_on_analytic_mountings():
     assert end_relief(local[keep], heights[keep], 0.14)[1] == 0.0
 
 
+def test_end_colour_on_analytic_mountings():
+    from toolkit.recognition.relief import end_colour
+    # Door points on a 2 mm grid around a 14 cm handle, as above; the leaf is wood-coloured.
+    t, s = np.meshgrid(np.arange(-0.12, 0.12, 0.002), np.arange(-0.05, 0.05, 0.002))
+    local = np.column_stack([t.ravel(), s.ravel(), np.zeros(t.size)])
+    heights = np.zeros(len(local))
+    wood, metal = np.array([140, 95, 55]), np.array([150, 150, 155])
+    rosette = np.hypot(local[:, 0] + 0.06, local[:, 1]) < 0.028
+    colors = np.where(rosette[:, None], metal, wood)
+    hi, lo = end_colour(local, heights, colors, 0.14)
+    assert hi > 0.5 and lo == 0.0
+    assert np.allclose(end_colour(local * [-1, 1, 1], heights, colors, 0.14), [hi, lo])
+    # A metal plate under the whole handle: both ends alike, however thin it is.
+    plate = (np.abs(local[:, 0]) < 0.09) & (np.abs(local[:, 1]) < 0.03)
+    both = end_colour(local, heights, np.where(plate[:, None], metal, wood), 0.14)
+    assert both[0] == pytest.approx(both[1], abs=0.05) and both[1] > 0.5
+    # Colour differences under the threshold (shading, sensor noise) are the door's own.
+    assert np.allclose(end_colour(local, heights, np.where(rosette[:, None], wood + 12, wood), 0.14), 0.0)
+    # No reference door around: nothing can be told.
+    inner = np.abs(local[:, 1]) < 0.03
+    assert np.allclose(end_colour(local[inner], heights[inner], colors[inner], 0.14), 0.0)
+
+
+def _door_with(objects, h=480, w=640, f=580.0, z=1.5):
+    """Organised scan of the synthetic door with objects standing proud: a list of
+    (mask function of camera x, y -> bool, height above the leaf in m)."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - 0.05) <= 0.4
+    proud = np.zeros((h, w))
+    for inside, height in objects:
+        proud = np.where(inside(x, y), height, proud)
+    depth = np.where(leaf, z - proud, z + 0.02)
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90]).reshape(-1, 3)
+    return PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+
+
+def test_handle_stage_passes_over_objects_larger_than_a_handle():
+    from toolkit.perception.handle import HandleExtractor
+    lever = (lambda x, y: (x >= 0.15) & (x <= 0.28) & (np.abs(y - 0.1) <= 0.01), 0.055)
+    # A box 20 x 20 cm standing 8 cm in front of the leaf: more points than the lever,
+    # but wider across than any handle.
+    box = (lambda x, y: (np.abs(x + 0.15) <= 0.1) & (np.abs(y + 0.1) <= 0.1), 0.08)
+    # A ramp rising 30 cm from the leaf over 3 cm of y (a floor or wall seen obliquely):
+    # the height band cuts a thin strip out of it, its higher part on one side.
+    slope = lambda x, y: (np.abs(x + 0.15) <= 0.1) & (y > 0.05)
+    ramp_height = lambda x, y: np.clip((y - 0.05) * 10.0, 0.0, 0.3)
+    for extra in ([box], []):
+        cloud = _door_with([lever, *extra])
+        door = DoorDetector().detect(cloud)
+        handle = HandleExtractor(min_cluster_size=20).extract(cloud, door, cloud.organized_images())
+        assert np.median(handle.heights) == pytest.approx(0.055, abs=0.005)
+        assert handle.points[:, 0].min() > 0.14 * (1.5 - 0.055) / 1.5
+    he = HandleExtractor()
+    cloud = _door_with([lever])
+    images = cloud.organized_images()
+    door = DoorDetector().detect(cloud)
+    hgt = images[0] @ door.plane[:3].astype(np.float32) + door.plane[3]
+    h, w = images[1].shape
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / 580.0, (rows - h / 2) / 580.0
+    in_lever = lever[0](xn * 1.5, yn * 1.5)
+    rr, cc = np.nonzero(in_lever)
+    assert he.raised_border(rr, cc, hgt, images[1]) < 0.05
+    x, y = xn * 1.5, yn * 1.5
+    ramp = np.where(slope(x, y), ramp_height(x, y), 0.0).astype(np.float32)
+    strip = slope(x, y) & (ramp >= 0.01) & (ramp <= 0.15)
+    rr, cc = np.nonzero(strip)
+    assert he.raised_border(rr, cc, hgt + ramp, images[1]) > 0.35
+    # A fragment of the box's face (the clustering splits a noisy face): ringed by the box.
+    face = np.where(box[0](x, y), np.float32(0.08), np.float32(0.0))
+    rr, cc = np.nonzero((np.abs(x + 0.15) <= 0.015) & (np.abs(y + 0.1) <= 0.05))
+    assert he.raised_border(rr, cc, hgt + face, images[1]) > 0.9
+
+
 def test_end_relief_of_an_organised_scan_is_that_of_its_points():
     # A lever on a rosette on the synthetic door: the image-window path and the unorganised
     # path see the same points, the rosette at one end of the grip only.
@@ -197,6 +274,7 @@ def test_end_relief_of_an_organised_scan_is_that_of_its_points():
     depth = np.where(leaf, z - proud, z + 0.02)
     pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
     col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
+    col = np.where(rosette[..., None], [150, 150, 155], col)  # metal on a wooden leaf
     col = np.where(grip[..., None], [60, 60, 60], col).reshape(-1, 3)
     cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
     images = cloud.organized_images()
@@ -205,14 +283,22 @@ def test_end_relief_of_an_organised_scan_is_that_of_its_points():
     up = np.array([0.0, -1.0, 0.0])
     cub = handle_frame(handle.points, door.normal, up)
     pipe = DoorPipeline()
-    organised = pipe._end_relief(cloud, door, handle, cub, images)
+    organised = pipe._mount_ends(cloud, door, handle, cub, images)
     loose = HandleCluster(handle.points, handle.normals, handle.heights, None)
-    assert np.allclose(organised, pipe._end_relief(cloud, door, loose, cub))
-    assert organised[0] > 0.5 and organised[1] == 0.0
+    assert np.allclose(organised, pipe._mount_ends(cloud, door, loose, cub))
+    # Axis 1 points image-right: the rosette (x = 0) is at its +end, the grip's root.
+    assert cub.rotation[0, 0] > 0
+    assert organised[0, 1] > 0.5 and organised[0, 0] == 0.0  # raised at the rosette's end only
+    assert organised[1, 1] > 0.5 and organised[1, 0] == 0.0  # and off the leaf's colour there only
+    organised = np.concatenate([organised[0, ::-1], organised[1, ::-1]])
     feats = pipe.observe(cloud).features
-    assert feats.shape == (308 + 45 + 5 + 3,)
-    assert feats[-3] < 0.05  # the grip lies across the door
-    assert np.allclose(feats[-2:], organised)
+    assert feats.shape == (308 + 45 + 5 + 5,)
+    assert feats[-5] < 0.05  # the grip lies across the door
+    assert np.allclose(feats[-4:], organised)
+    # Without colours the colour shares are 0, the shape ones unchanged.
+    bare = PointCloud(cloud.points, None, pixels=cloud.pixels, image_shape=(h, w))
+    plain = pipe._mount_ends(bare, door, handle, cub, bare.organized_images())
+    assert np.allclose(plain[0], organised[1::-1]) and np.isnan(plain[1]).all()
 
 
 def test_alpha_is_enforced():

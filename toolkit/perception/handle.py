@@ -81,6 +81,11 @@ class HandleExtractor:
         projector-camera baseline (m) and disparity resolution (1/px); Kinect v1 defaults.
     max_vertical_extent, max_horizontal_extent: metres; longer components are casing or
         frame parts, not handles (a push bar spans at most ~0.9 m).
+    max_width: metres; a component wider than this across its own length, in the door
+        plane, is an object in front of the door (a push bar's housing, the widest part of
+        any handle, stays under ~10 cm).
+    max_raised_border: organised scans: a component with more than this share of its
+        image border raised (see raised_border) is part of something larger, not a handle.
     """
 
     def __init__(self, min_height: float = 0.01, max_height: float = 0.15, sor_mean_k: int = 20,
@@ -88,6 +93,7 @@ class HandleExtractor:
                  normal_step: int = 2, normal_k: int = 20, max_depth_change: float = 0.01,
                  edge_margin: float = 0.01, min_peak_height: float = 0.025, noise_k: float = 2.5,
                  max_vertical_extent: float = 0.5, max_horizontal_extent: float = 1.0,
+                 max_width: float = 0.15, max_raised_border: float = 0.35,
                  focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
                  disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
         self.min_height = min_height
@@ -104,6 +110,8 @@ class HandleExtractor:
         self.noise_k = noise_k
         self.max_vertical_extent = max_vertical_extent
         self.max_horizontal_extent = max_horizontal_extent
+        self.max_width = max_width
+        self.max_raised_border = max_raised_border
         self.focal_px = focal_px
         self.baseline = baseline
         self.disparity_subpixel = disparity_subpixel
@@ -217,7 +225,7 @@ class HandleExtractor:
             clusters += self._split_piece(pts_img, sl, mask, int(sizes[big[lab - 1]]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        found = self._select(clusters, pts_img, door)
+        found = self._select(clusters, pts_img, door, height, valid)
         if found is None:
             # A push bar's housing or a handle near the edge can touch the casing beside
             # the leaf, which runs to the image border: cut such pieces at the leaf's
@@ -226,13 +234,45 @@ class HandleExtractor:
             for rr, cc in clusters:
                 if self._reaches_out(rr, cc, pts_img, (h, w)):
                     cut += self._trim_to_leaf(rr, cc, pts_img, height, door)
-            found = self._select(cut, pts_img, door)
+            found = self._select(cut, pts_img, door, height, valid)
         if found is None:
             raise NoHandleError("no handle: no cluster of handle points")
         return found
 
-    def _select(self, clusters, pts_img, door: Door) -> tuple[np.ndarray, np.ndarray] | None:
-        """The handle among candidate clusters ((rows, cols) in the window), or None."""
+    def raised_border(self, rr, cc, height, valid) -> float:
+        """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
+        wide) that stand at least half as high as the piece's median height, or above
+        max_height. A handle is ringed by its door (and a mounting under 1.2 cm); a high
+        border means the piece is a slice of something larger: a box face fragmented by
+        the clustering, a wall seen obliquely, cut out by the height band."""
+        h, w = valid.shape
+        r0, r1 = max(rr.min() - 2, 0), min(rr.max() + 3, h)
+        c0, c1 = max(cc.min() - 2, 0), min(cc.max() + 3, w)
+        piece = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+        piece[rr - r0, cc - c0] = True
+        win = height[r0:r1, c0:c1]
+        ring = ndimage.binary_dilation(piece, np.ones((5, 5), bool)) & ~piece & valid[r0:r1, c0:c1]
+        n = np.count_nonzero(ring)
+        if n == 0:
+            return 0.0
+        level = min(0.5 * float(np.median(win[piece])), self.max_height)
+        with np.errstate(invalid="ignore"):
+            return np.count_nonzero(win[ring] > level) / n
+
+    def _width(self, p: np.ndarray, door: Door) -> float:
+        """Extent (m) of points (N, 3) across their principal direction in the door plane."""
+        q = p - p.mean(axis=0)
+        q = q - np.outer(q @ door.normal, door.normal)
+        _, vecs = np.linalg.eigh(q.T @ q)
+        # Ascending eigenvalues: the normal (no spread left), across, along.
+        s = q @ vecs[:, 1]
+        lo, hi = np.percentile(s, [1, 99])
+        return float(hi - lo)
+
+    def _select(self, clusters, pts_img, door: Door, height=None, valid=None) -> tuple[np.ndarray, np.ndarray] | None:
+        """The handle among candidate clusters ((rows, cols) in the window), or None.
+        height, valid: the window's heights above the door (m) and finite-pixel mask, for
+        the truncation test."""
         clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
         fallback = None
         for rr, cc in clusters:
@@ -241,6 +281,10 @@ class HandleExtractor:
             p = pts_img[rr, cc].astype(np.float64)
             hh = door.heights(p)
             if np.percentile(hh, 95) < self.min_peak_height:
+                continue
+            if self._width(p, door) > self.max_width:
+                continue
+            if height is not None and self.raised_border(rr, cc, height, valid) > self.max_raised_border:
                 continue
             centre = p.mean(axis=0, keepdims=True)
             if not door.within_outline(centre)[0]:

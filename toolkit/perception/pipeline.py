@@ -88,6 +88,8 @@ class HandleStageConfig(_Strict):
     noise_k: float = Field(2.5, ge=0)
     max_vertical_extent: float = Field(0.5, gt=0)
     max_horizontal_extent: float = Field(1.0, gt=0)
+    max_width: float = Field(0.15, gt=0)
+    max_raised_border: float = Field(0.35, ge=0, le=1)
 
 
 class RecognitionConfig(_Strict):
@@ -169,7 +171,9 @@ class Observation:
     """Everything measured on a scan before classification. door, handle: the stages'
     outputs; cuboid: the handle frame (axis 1 toward image-right or up; re-signed toward
     the hinge later); descriptor (308,); features (F,); cloud: the scan in the depth range
-    (the push-bar hinge rule looks at points the handle cluster left out), or None."""
+    (the push-bar hinge rule looks at points the handle cluster left out), or None;
+    mount_ends: (2, 2) the mounting's raised and off-colour shares at the cuboid's two ends
+    (see DoorPipeline._mount_ends), or None."""
 
     door: Door
     handle: HandleCluster
@@ -178,6 +182,7 @@ class Observation:
     features: np.ndarray
     up: np.ndarray
     cloud: PointCloud | None = None
+    mount_ends: np.ndarray | None = None
 
 
 @dataclass
@@ -222,11 +227,12 @@ def _jsonable(v):
 def combined_features(descriptor: np.ndarray, size_block: np.ndarray, extents: np.ndarray,
                       heights: np.ndarray, uprightness: float | None = None,
                       mount_relief: np.ndarray | None = None) -> np.ndarray:
-    """(308 + 45 + 5 [+ 3],) float32: VFH / 100, its size block / 100, cuboid extents (dm),
-    the 95th-percentile and median standoff from the door (dm); then, when given, the
+    """(308 + 45 + 5 [+ 1 + k],) float32: VFH / 100, its size block / 100, cuboid extents
+    (dm), the 95th-percentile and median standoff from the door (dm); then, when given, the
     handle's uprightness (|axis 1 . up|: levers and push bars lie across the door, pull
-    handles either way) and the two ends' shares of raised mounting points
-    (relief.end_relief).
+    handles either way) and the mounting cues at the two ends (k values: the shares of
+    raised points, relief.end_relief, then of points off the door's colour,
+    relief.end_colour).
     Scaled so that the scale-aware cues weigh like histogram bins."""
     parts = [descriptor / 100.0, size_block / 100.0, np.asarray(extents) * 10.0,
              [np.percentile(heights, 95) * 10.0, np.median(heights) * 10.0]]
@@ -302,16 +308,21 @@ class DoorPipeline:
             pts, nrm = pts[sel], nrm[sel]
         desc = vfh(pts, nrm)
         size = vfh(pts, nrm, size_component=True)[F4]
+        ends = self._mount_ends(cloud, door, handle, cub, images)
         feats = combined_features(desc, size, cub.extents, handle.heights, abs(cub.rotation[:, 0] @ up),
-                                  self._end_relief(cloud, door, handle, cub, images))
+                                  np.concatenate([relief.sorted_ends(ends[0]), relief.sorted_ends(ends[1])]))
         _lap(timing, "features", t)
-        return Observation(door, handle, cub, desc, feats, up, cloud)
+        return Observation(door, handle, cub, desc, feats, up, cloud, ends)
 
-    def _end_relief(self, cloud: PointCloud, door: Door, handle: HandleCluster, cub, images=None) -> np.ndarray:
-        """end_relief of the points around the handle cluster (the cluster's box grown by
-        the relief regions' reach, inside the door's edges, the cluster left out). For an
-        organised cloud (images: PointCloud.organized_images) the box is a window of the image."""
+    def _mount_ends(self, cloud: PointCloud, door: Door, handle: HandleCluster, cub, images=None) -> np.ndarray:
+        """(2, 2): relief.raised_shares (row 0) and relief.colour_shares (row 1) at the
+        -axis-1 and +axis-1 ends of the cuboid, of the points around the handle cluster (the
+        cluster's box grown by the relief regions' reach, inside the door's edges, the
+        cluster left out); NaN where an end has too few points, and the colour row for a
+        cloud without colours. For an organised cloud (images:
+        PointCloud.organized_images) the box is a window of the image."""
         reach = relief.END_OUTSIDE + relief.HALF_WIDTH
+        rgb = None
         if images is not None and handle.pixels is not None:
             h, w = images[1].shape
             rows, cols = np.divmod(handle.pixels, w)
@@ -324,13 +335,21 @@ class DoorPipeline:
             ok = images[1][r0:r1, c0:c1].copy()
             ok[rows - r0, cols - c0] = False
             q = images[0][r0:r1, c0:c1][ok].astype(np.float64)
+            if images[2] is not None:
+                rgb = images[2][r0:r1, c0:c1][ok]
         else:
             lo, hi = handle.points.min(axis=0) - reach, handle.points.max(axis=0) + reach
             p = cloud.points
             idx = np.flatnonzero((p[:, 0] > lo[0]) & (p[:, 0] < hi[0]) & (p[:, 1] > lo[1]) & (p[:, 1] < hi[1]))
-            q = p[idx[~_rows_in(p[idx], handle.points)]].astype(np.float64)
-        q = q[door.inside(q, self.config.handle.edge_margin)]
-        return relief.end_relief(cub.to_local(q), door.heights(q), float(cub.extents[0]))
+            idx = idx[~_rows_in(p[idx], handle.points)]
+            q = p[idx].astype(np.float64)
+            if cloud.colors is not None:
+                rgb = cloud.colors[idx]
+        inside = door.inside(q, self.config.handle.edge_margin)
+        q = q[inside]
+        local, heights, length = cub.to_local(q), door.heights(q), float(cub.extents[0])
+        colour = np.full(2, np.nan) if rgb is None else relief.colour_shares(local, heights, rgb[inside], length)
+        return np.vstack([relief.raised_shares(local, heights, length), colour])
 
     @staticmethod
     def _up(door: Door) -> np.ndarray:
@@ -397,8 +416,9 @@ class DoorPipeline:
         """('left' | 'right', hinge Edge or None). The hinge is the vertical edge away from
         the handle; for push bars (centred on the door) the side of the shorter end
         housing, the latch housing being the long one, measured along the bar's line in
-        all the points proud of the door, else in the handle cluster; for levers with a
-        clear neck the side their free end points to."""
+        all the points proud of the door, else in the handle cluster; for levers whose
+        rosette shows in colour at one end, or with a clear neck, the side their free end
+        points to."""
         door, cub = obs.door, obs.cuboid
         side = None
         if handle_type == "push_bar":
@@ -407,7 +427,10 @@ class DoorPipeline:
             if side is None:
                 side = hs.push_bar_hinge_in_cluster(cub, obs.handle.points)
         elif handle_type == "lever":
-            side = hs.lever_hinge(cub, obs.handle.points, obs.handle.heights)
+            if obs.mount_ends is not None:
+                side = hs.lever_hinge_from_mounting(cub, obs.mount_ends[1])
+            if side is None:
+                side = hs.lever_hinge(cub, obs.handle.points, obs.handle.heights)
         if side is None:
             side = hs.side_from_edges(door, cub.center)
         return side, door.left if side == "left" else door.right

@@ -3,7 +3,9 @@ and its handle. All coordinates are in the camera optical frame (x right, y down
 forward), metres.
 
 - `side_from_edges`: the hinge is the vertical edge away from the handle.
-- `lever_hinge`: a lever points toward its hinge; its neck (on the rosette) is at the latch.
+- `lever_hinge_from_mounting`: a lever points toward its hinge; its rosette or back plate,
+  seen in colour at one end of the grip only, is at the latch.
+- `lever_hinge`: the same read from the neck (the low-standing end, on the rosette).
 - `push_bar_hinge`: a push bar is centred on the leaf, so edges say nothing; its two end
   housings do: the latch-side one holds the mechanism and is 12-22 cm long, the hinge-side
   one 5-9 cm. The housings are measured in a band of all the points standing proud of the
@@ -37,6 +39,8 @@ HEIGHT_STEP = 0.015  # m: a thin tube's depth is pulled toward the door; a housi
 BEYOND = 0.02  # m past a housing's outer end that must still be door for its width to count
 SIDE_MARGIN = 0.01  # m inside the door's edges, as the handle stage's edge margin
 MIN_REACH_DIFFERENCE = 0.01  # m: the latch side reaches >= 1.5 cm farther from the middle
+MOUNT_SHARE = 0.5  # off-colour share that marks the end with the rosette
+MOUNT_CONTRAST = 0.3  # ... when the other end's share is lower by at least this
 
 
 def side_from_edges(door, centre: np.ndarray) -> str:
@@ -58,6 +62,16 @@ def side_from_edges(door, centre: np.ndarray) -> str:
 def _side_of(direction: np.ndarray) -> str:
     # An in-plane direction toward the hinge, read as the image side it points to.
     return "right" if direction[0] > 0 else "left"
+
+
+def lever_hinge_from_mounting(cuboid, colour_shares: np.ndarray) -> str | None:
+    """The hinge side of a lever from its mounting's colour at the two ends of the grip.
+    colour_shares: (2,) relief.colour_shares at the cuboid's -axis-1 and +axis-1 ends. The
+    rosette is on the spindle, at the latch end; None unless exactly one end shows it."""
+    c = np.asarray(colour_shares, dtype=np.float64)
+    if not np.isfinite(c).all() or c.max() < MOUNT_SHARE or c.max() - c.min() < MOUNT_CONTRAST:
+        return None
+    return _side_of(cuboid.rotation[:, 0] if c[0] > c[1] else -cuboid.rotation[:, 0])
 
 
 def lever_hinge(cuboid, points: np.ndarray, heights: np.ndarray) -> str | None:
@@ -155,9 +169,11 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     the door goes on past the housing's outer end (else it may be cut by the door's edge or
     the image): with two, the shorter is the hinge's; with one, its width against
     LATCH_HOUSING_MIN; a cut housing already longer than that is the latch's.
-    When no housing can be measured but the whole run is in view between two door edges:
-    the bar is centred on the leaf, so the end reaching less far from the leaf's middle is
-    the hinge's (the latch housing overhangs the bar's end by 3-7 cm more). Else None.
+    The bar is centred on the leaf, so when the whole run is in view between two door
+    edges, the end reaching less far from the leaf's middle is the hinge's (the latch
+    housing overhangs the bar's end by 3-7 cm more). That reading decides when no housing
+    can be measured; when it contradicts the housings, the housings in the handle cluster
+    decide (push_bar_hinge_in_cluster). Else None.
     """
     ax = _bar_axis(door, up, cuboid)
     n = door.normal
@@ -212,18 +228,27 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
         cut = bool(border[in_run].any()) or not door_goes_on(tt.min() if end < 0 else tt.max(), end)
         widths[end] = (w, cut)
     full = {e: w for e, (w, cut) in widths.items() if not cut}
+    housings = None
     if len(full) == 2 and runs[0] != runs[-1]:
-        return _side_of((1 if full[1] < full[-1] else -1) * ax)
-    votes = set()
-    for e, (w, cut) in widths.items():
-        if w >= LATCH_HOUSING_MIN:
-            votes.add(-e)  # the latch housing: the hinge is at the other end
-        elif not cut:
-            votes.add(e)
-    if len(votes) == 1:
-        return _side_of(votes.pop() * ax)
-    return _reach_from_middle(door, cuboid.center, ax, t[(b >= seg[0]) & (b <= seg[1])],
-                              border[(b >= seg[0]) & (b <= seg[1])], door_goes_on)
+        housings = _side_of((1 if full[1] < full[-1] else -1) * ax)
+    else:
+        votes = set()
+        for e, (w, cut) in widths.items():
+            if w >= LATCH_HOUSING_MIN:
+                votes.add(-e)  # the latch housing: the hinge is at the other end
+            elif not cut:
+                votes.add(e)
+        if len(votes) == 1:
+            housings = _side_of(votes.pop() * ax)
+    in_run = (b >= seg[0]) & (b <= seg[1])
+    reach = _reach_from_middle(door, cuboid.center, ax, t[in_run], border[in_run], door_goes_on)
+    if housings is None:
+        return reach
+    if reach is not None and reach != housings:
+        # Two readings disagree (a flat bar's housings stand out of it by millimetres):
+        # the housings seen in the handle cluster decide.
+        return push_bar_hinge_in_cluster(cuboid, handle_points)
+    return housings
 
 
 def _reach_from_middle(door, centre: np.ndarray, ax: np.ndarray, t: np.ndarray, border: np.ndarray,
