@@ -43,6 +43,35 @@ def test_hinge_edges_on_a_synthetic_door():
         assert d < 0.006
 
 
+def test_door_region_joins_the_leaf_parts_a_bar_splits():
+    # A bar 6 cm proud across the leaf's whole width cuts its colour region in two.
+    from toolkit.perception.handle import HandleExtractor
+    h, w, f, z, x0, hw = 480, 640, 580.0, 1.5, 0.05, 0.4
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - x0) <= hw
+    bar = leaf & (np.abs(y - 0.1) <= 0.02)
+    depth = np.where(leaf, z, z + 0.02)
+    depth = np.where(bar, z - 0.06, depth)
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
+    col = np.where(bar[..., None], [60, 60, 60], col).reshape(-1, 3)
+    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    above, below = leaf & (y < 0.05), leaf & (y > 0.15)
+    for join in (False, True):
+        door = DoorDetector(join_coplanar=join).detect(cloud)
+        mask = np.repeat(np.repeat(door.region_mask, 4, axis=0), 4, axis=1)[:h, :w]
+        covered = [mask[part].mean() for part in (above, below)]
+        if not join:
+            assert min(covered) < 0.05 < 0.9 < max(covered)  # the paper's largest region: one part
+            continue
+        assert min(covered) > 0.9
+        handle = HandleExtractor(min_cluster_size=20).extract(cloud, door, cloud.organized_images())
+        assert np.median(handle.heights) == pytest.approx(0.06, abs=0.005)
+        assert np.ptp(handle.points[:, 0]) > 0.7 * (z - 0.06) / z
+
+
 def test_handle_touching_the_casing_is_cut_at_the_leaf_edge():
     # A push bar whose latch housing reaches the leaf's edge, where a casing strip 1.5 cm
     # proud runs the full image height: one connected piece, frame-like as a whole.

@@ -27,6 +27,7 @@ door:
   voxel_size: 0.01             # voxel grid for unorganised clouds (m)
   min_door_points: 300
   edge_noise_k: 1.5            # leaf pixels: or below this many sigma of the sensor's depth noise
+  join_coplanar: true          # regions of the door's colour in its plane join it (a bar across the leaf splits it)
   hinge_offset: 0.0            # hinge axis offset outward from the visible edge (m)
 handle:
   min_height: 0.01             # band above the door plane (m)

@@ -121,6 +121,9 @@ class DoorDetector:
         not part of the leaf.
     voxel_size: voxel grid leaf (m) used for unorganised clouds.
     min_door_points: fewer door points than this is "no door".
+    join_coplanar: organised scans: colour regions of the door's colour lying in its plane
+        above or below the door's region join it (a push bar across the whole leaf cuts
+        the leaf's colour region in two).
     edge_noise_k: when > 0, the leaf-run test admits edge_noise_k times the sensor's depth
         noise (depth_noise with focal_px, baseline, disparity_subpixel) where that exceeds
         edge_plane_threshold.
@@ -132,7 +135,7 @@ class DoorDetector:
                  concave_alpha: float = 0.1, edge_row_step: int = 2, edge_line_threshold: float = 0.008,
                  edge_plane_threshold: float = 0.006, edge_median_px: int = 5, edge_gap_px: int = 3,
                  min_run_fraction: float = 0.5, voxel_size: float = 0.01, min_door_points: int = 300,
-                 edge_noise_k: float = 1.5, focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
+                 edge_noise_k: float = 1.5, join_coplanar: bool = True, focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
                  disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
         self.stride = stride
         self.distance_threshold = distance_threshold
@@ -153,6 +156,7 @@ class DoorDetector:
         self.voxel_size = voxel_size
         self.min_door_points = min_door_points
         self.edge_noise_k = edge_noise_k
+        self.join_coplanar = join_coplanar
         self.focal_px = focal_px
         self.baseline = baseline
         self.disparity_subpixel = disparity_subpixel
@@ -182,8 +186,11 @@ class DoorDetector:
             self.region_color_threshold, self.min_cluster_size, neighbor_distance_gate=self.neighbor_gate)
         if not (labels >= 0).any():
             raise NoDoorError("no door: region growing found no region")
-        region = labels == self._door_label(labels)
+        door_label = self._door_label(labels)
+        region = labels == door_label
         plane = self._plane(p_s[region].astype(np.float64))
+        if self.join_coplanar:
+            region = self._join_coplanar(labels, door_label, plane, p_s, c_s)
         # Full resolution: pixels of the region's cells (grown by one cell so the edges are
         # not cut at the cell size); on them, the leaf of every sampled row.
         filled = ndimage.binary_fill_holes(region)
@@ -230,6 +237,41 @@ class DoorDetector:
             if lab not in on_left and lab not in on_right:
                 return int(lab)
         return int(order[0])
+
+    def _join_coplanar(self, labels: np.ndarray, door_label: int, plane: np.ndarray, pts: np.ndarray,
+                       colors: np.ndarray) -> np.ndarray:
+        """(H, W) bool mask of the door's region and of the regions that continue it: mean
+        colour within region_color_threshold of the door region's, inside the door region's
+        column range for at least half their width, touching neither side of the image, and
+        in the door's plane (median distance under plane_threshold). labels, pts, colors:
+        the strided grid's region labels (-1 none), points (m) and RGB."""
+        region = labels == door_label
+        ok = labels >= 0
+        lab = labels[ok]
+        n = int(lab.max()) + 1
+        counts = np.bincount(lab, minlength=n)
+        big = counts >= self.min_cluster_size
+        big[door_label] = False
+        if not big.any():
+            return region
+        rgb = colors[ok].astype(np.float64)
+        mean = np.stack([np.bincount(lab, rgb[:, k], minlength=n) for k in range(3)], axis=1) / np.maximum(counts, 1)[:, None]
+        near = np.linalg.norm(mean - mean[door_label], axis=1) < self.region_color_threshold
+        cand = np.flatnonzero(big & near)
+        cand = cand[~np.isin(cand, np.concatenate([labels[:, 0], labels[:, -1]]))]
+        if len(cand) == 0:
+            return region
+        cols = np.flatnonzero(region.any(axis=0))
+        c0, c1 = cols[0], cols[-1]
+        for r in cand:
+            m = labels == r
+            rc = np.flatnonzero(m.any(axis=0))
+            if min(rc[-1], c1) - max(rc[0], c0) < 0.5 * (rc[-1] - rc[0]):
+                continue
+            d = pts[m].astype(np.float64) @ plane[:3] + plane[3]
+            if np.median(np.abs(d)) < self.plane_threshold:
+                region |= m
+        return region
 
     def _leaf_runs(self, height: np.ndarray, allowed: np.ndarray, depth: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:

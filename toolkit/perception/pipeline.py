@@ -70,6 +70,7 @@ class DoorStageConfig(_Strict):
     voxel_size: float = Field(0.01, gt=0)
     min_door_points: int = Field(300, ge=3)
     edge_noise_k: float = Field(1.5, ge=0)  # leaf-run test widens to this many sigma of depth noise
+    join_coplanar: bool = True  # regions of the door's colour in its plane join the door's region
     hinge_offset: float = 0.0  # m, added along the outward in-plane normal of the hinge edge
 
 
