@@ -17,17 +17,28 @@ from toolkit.recognition.library import VFHLibrary
 from toolkit.recognition.parameters import PaperRule, TemplateRule, check_alpha, from_template, to_template
 
 
+def _rays(h=480, w=640, f=580.0):
+    """(x/z, y/z) of every pixel's ray, each (h, w), for a centred principal point."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    return (cols - w / 2) / f, (rows - h / 2) / f
+
+
+def _scan(xn, yn, depth, colors) -> PointCloud:
+    """Organised PointCloud of points at `depth` (h, w) along the rays, colours (h, w, 3)."""
+    h, w = depth.shape
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    return PointCloud(pts, np.asarray(colors).reshape(-1, 3).astype(np.uint8), pixels=np.arange(h * w),
+                      image_shape=(h, w))
+
+
 def synthetic_door(h=480, w=640, f=580.0, z=1.5, half_width=0.4, x0=0.05):
     """Organised scan of a fronto-parallel door (x in [x0 - hw, x0 + hw]) on a darker wall
     2 cm behind it. Returns (PointCloud, left edge x, right edge x)."""
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    xn, yn = _rays(h, w, f)
     door = np.abs(xn * z - x0) <= half_width
     depth = np.where(door, z, z + 0.02)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
-    col = np.where(door[..., None], [200, 180, 150], [90, 90, 90]).reshape(-1, 3)
-    return (PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w)),
-            x0 - half_width, x0 + half_width)
+    col = np.where(door[..., None], [200, 180, 150], [90, 90, 90])
+    return _scan(xn, yn, depth, col), x0 - half_width, x0 + half_width
 
 
 def test_hinge_edges_on_a_synthetic_door():
@@ -46,18 +57,14 @@ def test_hinge_edges_on_a_synthetic_door():
 def test_door_region_joins_the_leaf_parts_a_bar_splits():
     # A bar 6 cm proud across the leaf's whole width cuts its colour region in two.
     from toolkit.perception.handle import HandleExtractor
-    h, w, f, z, x0, hw = 480, 640, 580.0, 1.5, 0.05, 0.4
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    h, w, z, x0, hw = 480, 640, 1.5, 0.05, 0.4
+    xn, yn = _rays(h, w)
     x, y = xn * z, yn * z
     leaf = np.abs(x - x0) <= hw
     bar = leaf & (np.abs(y - 0.1) <= 0.02)
-    depth = np.where(leaf, z, z + 0.02)
-    depth = np.where(bar, z - 0.06, depth)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    depth = np.where(bar, z - 0.06, np.where(leaf, z, z + 0.02))
     col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
-    col = np.where(bar[..., None], [60, 60, 60], col).reshape(-1, 3)
-    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    cloud = _scan(xn, yn, depth, np.where(bar[..., None], [60, 60, 60], col))
     above, below = leaf & (y < 0.05), leaf & (y > 0.15)
     for join in (False, True):
         door = DoorDetector(join_coplanar=join).detect(cloud)
@@ -76,9 +83,8 @@ def test_handle_touching_the_casing_is_cut_at_the_leaf_edge():
     # A push bar whose latch housing reaches the leaf's edge, where a casing strip 1.5 cm
     # proud runs the full image height: one connected piece, frame-like as a whole.
     from toolkit.perception.handle import HandleExtractor
-    h, w, f, z, x0, hw = 480, 640, 580.0, 1.5, 0.05, 0.4
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    z, x0, hw = 1.5, 0.05, 0.4
+    xn, yn = _rays()
     x, y = xn * z, yn * z
     leaf = np.abs(x - x0) <= hw
     casing = ~leaf & (np.abs(x - x0) <= hw + 0.05)
@@ -89,11 +95,8 @@ def test_handle_touching_the_casing_is_cut_at_the_leaf_edge():
     # so the bar, the housing and the casing are one surface for the 3-D clustering too.
     proud = 0.06 - np.clip((x - (x0 + hw - 0.03)) / 0.03, 0.0, 1.0) * 0.045
     depth = np.where(bar, z - proud, depth)
-    # Rays through the same pixels: points at their depth along each pixel's ray.
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
     col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
-    col = np.where(bar[..., None], [60, 60, 60], col).reshape(-1, 3)
-    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    cloud = _scan(xn, yn, depth, np.where(bar[..., None], [60, 60, 60], col))
     door = DoorDetector().detect(cloud)
     handle = HandleExtractor(min_cluster_size=20).extract(cloud, door, cloud.organized_images())
     hx, hy = handle.points[:, 0], handle.points[:, 1]
@@ -236,17 +239,14 @@ def test_end_colour_on_analytic_mountings():
 def _door_with(objects, h=480, w=640, f=580.0, z=1.5):
     """Organised scan of the synthetic door with objects standing proud: a list of
     (mask function of camera x, y -> bool, height above the leaf in m)."""
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    xn, yn = _rays(h, w, f)
     x, y = xn * z, yn * z
     leaf = np.abs(x - 0.05) <= 0.4
     proud = np.zeros((h, w))
     for inside, height in objects:
         proud = np.where(inside(x, y), height, proud)
     depth = np.where(leaf, z - proud, z + 0.02)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
-    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90]).reshape(-1, 3)
-    return PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    return _scan(xn, yn, depth, np.where(leaf[..., None], [200, 180, 150], [90, 90, 90]))
 
 
 def test_handle_stage_passes_over_objects_larger_than_a_handle():
@@ -270,13 +270,10 @@ def test_handle_stage_passes_over_objects_larger_than_a_handle():
     images = cloud.organized_images()
     door = DoorDetector().detect(cloud)
     hgt = images[0] @ door.plane[:3].astype(np.float32) + door.plane[3]
-    h, w = images[1].shape
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / 580.0, (rows - h / 2) / 580.0
-    in_lever = lever[0](xn * 1.5, yn * 1.5)
-    rr, cc = np.nonzero(in_lever)
-    assert he.raised_border(rr, cc, hgt, images[1]) < 0.05
+    xn, yn = _rays()
     x, y = xn * 1.5, yn * 1.5
+    rr, cc = np.nonzero(lever[0](x, y))
+    assert he.raised_border(rr, cc, hgt, images[1]) < 0.05
     ramp = np.where(slope(x, y), ramp_height(x, y), 0.0).astype(np.float32)
     strip = slope(x, y) & (ramp >= 0.01) & (ramp <= 0.15)
     rr, cc = np.nonzero(strip)
@@ -292,20 +289,17 @@ def test_end_relief_of_an_organised_scan_is_that_of_its_points():
     # path see the same points, the rosette at one end of the grip only.
     from toolkit.perception.handle import HandleCluster, HandleExtractor
     from toolkit.recognition.parameters import handle_frame
-    h, w, f, z = 480, 640, 580.0, 1.2
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    h, w, z = 480, 640, 1.2
+    xn, yn = _rays(h, w)
     x, y = xn * z, yn * z
     leaf = np.abs(x - 0.05) <= 0.4
     grip = (x >= -0.12) & (x <= 0.0) & (np.abs(y - 0.1) <= 0.01)
     rosette = np.hypot(x, y - 0.1) < 0.028
     proud = np.where(grip, 0.055, np.where(rosette, 0.008, 0.0))
     depth = np.where(leaf, z - proud, z + 0.02)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
     col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
     col = np.where(rosette[..., None], [150, 150, 155], col)  # metal on a wooden leaf
-    col = np.where(grip[..., None], [60, 60, 60], col).reshape(-1, 3)
-    cloud = PointCloud(pts, col.astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    cloud = _scan(xn, yn, depth, np.where(grip[..., None], [60, 60, 60], col))
     images = cloud.organized_images()
     door = DoorDetector().detect(cloud)
     handle = HandleExtractor().extract(cloud, door, images)
