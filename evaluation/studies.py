@@ -496,10 +496,7 @@ def library_from_records(records: list[dict], config, provenance: dict):
             ids.append(r["meta"]["scan_id"])
     if not entries:
         raise InputError("no training scan with a door and handle among the selected scenes")
-    names = {"descriptor": "descriptors", "features": "features", "label": "labels", "rc_template": "rc_template",
-             "gp_template": "gp_template", "length_ratio": "length_ratio", "grip_radius": "grip_radius"}
-    return VFHLibrary(scan_ids=ids, provenance=provenance,
-                      **{plural: np.stack([e[k] for e in entries]) for k, plural in names.items()})
+    return VFHLibrary.from_entries(entries, ids, provenance)
 
 
 def replay_rows(records: list[dict], config, library, source: str,

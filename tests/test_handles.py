@@ -50,7 +50,11 @@ def test_meshes_valid_and_in_front_of_door(built, case):
         assert len(v.faces) > 0 and len(v.faces) < 5000, part.name
         assert np.isfinite(v.vertices).all()
         assert v.is_watertight, part.name
-        assert v.volume > 0, part.name
+        # Outward faces throughout: the renderer culls the faces turned away from it, so an
+        # inverted side would show a bar's inside (its back half, seen concave).
+        assert v.is_winding_consistent and v.volume > 0, part.name
+        front = v.triangles_center[:, 2] > v.vertices[:, 2].max() - 1e-3
+        assert (v.area_faces[front] @ v.face_normals[front, 2]) > 0, part.name
         assert part.collision
         for c in part.collision:
             assert c.is_convex and c.volume > 0, part.name

@@ -378,6 +378,19 @@ def test_revolution_axis_of_a_half_seen_ball():
     assert np.median(np.abs(radii - expect)) < 0.0015
 
 
+def test_widest_slice_of_a_half_seen_tulip():
+    from toolkit.perception.revolution import revolution_axis, widest_height
+    rng = np.random.default_rng(4)
+    # A tulip-like profile: radius 2.6 cm at 3.3 cm above the door, falling off linearly
+    # to 1.6 cm at 1.5 and 4.5 cm; the half facing the sensor is seen.
+    h = rng.uniform(0.015, 0.045, 6000)
+    r = 0.026 - (0.010 / 0.018) * np.abs(h - 0.033) * np.where(h < 0.033, 1.0, 1.5)
+    ph = rng.uniform(-0.5 * np.pi, 0.5 * np.pi, len(h))
+    pts = np.column_stack([r * np.cos(ph), r * np.sin(ph), h]) + rng.normal(0, 0.0003, (len(h), 3))
+    _, radii, hs = revolution_axis(pts[:, :2], pts[:, 2], slice_width=0.003)
+    assert widest_height(radii, hs) == pytest.approx(0.033, abs=0.003)
+
+
 def test_revolution_axis_needs_points():
     from toolkit.errors import InputError
     from toolkit.perception.revolution import revolution_axis

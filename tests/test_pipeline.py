@@ -389,8 +389,21 @@ def test_library_save_load_round_trip(tiny_library, tmp_path):
     for k in ("descriptors", "features", "labels", "scan_ids", "length_ratio"):
         np.testing.assert_array_equal(getattr(back, k), getattr(tiny_library, k))
     np.testing.assert_array_equal(np.isnan(back.rc_template), np.isnan(tiny_library.rc_template))
+    np.testing.assert_array_equal(back.widest_offset, tiny_library.widest_offset)
+    # Knob entries carry the widest slice's offset (a few mm), the others none.
+    knob = tiny_library.labels == "knob"
+    assert knob.any() and np.isnan(tiny_library.widest_offset[~knob]).all()
+    assert np.nanmax(np.abs(tiny_library.widest_offset[knob])) < 0.02
     assert back.provenance == tiny_library.provenance
     assert back.summary() == tiny_library.summary()
+    # A library written before the offsets existed loads with NaN offsets.
+    import zipfile
+    old = tmp_path / "old.npz"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
+        for item in src.namelist():
+            if item != "widest_offset.npy":
+                dst.writestr(item, src.read(item))
+    assert np.isnan(VFHLibrary.load(old).widest_offset).all()
 
 
 def test_pipeline_on_generated_scans(tiny_dataset, tiny_library):

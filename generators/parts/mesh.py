@@ -217,8 +217,10 @@ def sweep(section: np.ndarray, path: np.ndarray, *, up: Sequence[float], scale=N
         a1, b1 = r * m + (j + 1) % m, (r + 1) * m + (j + 1) % m
         faces += [np.column_stack([a, b, b1]), np.column_stack([a, b1, a1])]
     t0, t1 = k * m, k * m + 1
-    faces.append(np.column_stack([np.full(m, t0), (j + 1) % m, j]))
-    faces.append(np.column_stack([np.full(m, t1), (k - 1) * m + j, (k - 1) * m + (j + 1) % m]))
+    # The end fans wound as the side quads are (both face one way for either orientation
+    # of the section), so that the signed volume tells which way the whole mesh faces.
+    faces.append(np.column_stack([np.full(m, t0), j, (j + 1) % m]))
+    faces.append(np.column_stack([np.full(m, t1), (k - 1) * m + (j + 1) % m, (k - 1) * m + j]))
     mesh = _outward(trimesh.Trimesh(verts, np.vstack(faces), process=False))
 
     hulls = []

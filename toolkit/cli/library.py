@@ -53,14 +53,7 @@ def build_library(dataset: str | Path, split: str | None = "train", config=None,
     prov = {"dataset": str(Path(dataset).resolve()), "split": split, "scans": total, "skipped": skipped,
             "built": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "config": cfg.model_dump(mode="json")}
-    return VFHLibrary(
-        descriptors=np.stack([e["descriptor"] for e in entries]),
-        features=np.stack([e["features"] for e in entries]),
-        labels=[e["label"] for e in entries], scan_ids=ids,
-        rc_template=np.stack([e["rc_template"] for e in entries]),
-        gp_template=np.stack([e["gp_template"] for e in entries]),
-        length_ratio=[e["length_ratio"] for e in entries],
-        grip_radius=[e["grip_radius"] for e in entries], provenance=prov)
+    return VFHLibrary.from_entries(entries, ids, prov)
 
 
 def add_parser(sub) -> None:

@@ -31,7 +31,7 @@ from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCA
 from .door import Door, DoorDetector, NoDoorError
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
-from .revolution import revolution_axis
+from .revolution import revolution_axis, widest_height
 from .surface import to_plane_coordinates
 from .vfh import F4, vfh
 
@@ -513,7 +513,7 @@ class DoorPipeline:
             for p in rules.values():
                 p.grip_axis = obs.up
             if "template" in rules:
-                _knob_on_axis(door, obs.handle, rules["template"])
+                _knob_on_axis(door, obs.handle, rules["template"], self.library.widest_offset[nn])
         res.rules = {k: {"rotation_center": None if p.rotation_center is None else p.rotation_center.tolist(),
                          "grasp_point": p.grasp_point.tolist()} for k, p in rules.items()}
         res.rotation_center = None if chosen.rotation_center is None else chosen.rotation_center.tolist()
@@ -530,25 +530,54 @@ class DoorPipeline:
 
 
 KNOB_AXIS_AGREEMENT = 0.02  # m
+KNOB_WIDEST_AGREEMENT = 0.008  # m: tulip and ball centres differ by ~4 mm in template height
 
 
-def _knob_on_axis(door: Door, handle: HandleCluster, params) -> None:
-    """Move a knob's centre (rotation centre = grasp point) across the door onto the axis
-    of revolution fitted to its points, keeping its height above the door; the template's
-    in-plane position leans toward the side the sensor sees. Left as it is when the fit
-    fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
+def _knob_revolution(door: Door, handle: HandleCluster):
+    """(axis point (3,) in the door plane, widest slice's height above the door (m)) of the
+    knob's revolution fit (camera frame), or None when the fit fails."""
     try:
         uv, origin, u, v = to_plane_coordinates(handle.points, door.plane)
-        centre, _, _ = revolution_axis(uv, handle.heights)
+        centre, radii, slice_heights = revolution_axis(uv, handle.heights)
     except InputError:
+        return None
+    return origin + centre[0] * u + centre[1] * v, widest_height(radii, slice_heights)
+
+
+def _knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.ndarray | None = None) -> None:
+    """Move a knob's centre (rotation centre = grasp point) across the door onto the axis
+    of revolution fitted to its points; the template's in-plane position leans toward the
+    side the sensor sees. Its height above the door is the template's, averaged with the
+    widest slice's height less the templates' median widest_offset when they have one and
+    the two agree within KNOB_WIDEST_AGREEMENT (two estimates with independent errors: the
+    template's follows the library's knob shapes, the slice's the knob's own). Left as it is when the fit fails or lands more than
+    KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
+    fit = _knob_revolution(door, handle)
+    if fit is None:
         return
+    axis_point, widest = fit
     gp = params.grasp_point
     height = float(gp @ door.normal + door.plane[3])
-    moved = origin + centre[0] * u + centre[1] * v + height * door.normal
+    offsets = np.asarray([] if widest_offsets is None else widest_offsets, dtype=np.float64)
+    offsets = offsets[np.isfinite(offsets)]
+    if len(offsets):
+        other = widest - float(np.median(offsets))
+        if abs(other - height) < KNOB_WIDEST_AGREEMENT:
+            height = 0.5 * (height + other)
+    moved = axis_point + height * door.normal
     if np.linalg.norm(moved - gp) > KNOB_AXIS_AGREEMENT:
         return
     params.grasp_point = moved
     params.rotation_center = moved.copy()
+
+
+def knob_widest_offset(door: Door, handle: HandleCluster, centre: np.ndarray) -> float:
+    """How far (m) the widest slice of the knob's revolution fit stands above the height
+    of its true centre (3,) (camera frame); NaN when the fit fails."""
+    fit = _knob_revolution(door, handle)
+    if fit is None:
+        return float("nan")
+    return fit[1] - float(np.asarray(centre) @ door.normal + door.plane[3])
 
 
 PUSH_BAR_CENTRE_AGREEMENT = 0.08  # m
@@ -597,4 +626,5 @@ def library_entry(pipeline: DoorPipeline, cloud: PointCloud, gt: dict) -> dict:
     return {"descriptor": obs.descriptor, "features": obs.features, "label": gt["type"],
             "rc_template": to_template(cub, None if rc is None else np.asarray(rc)),
             "gp_template": to_template(cub, gp), "length_ratio": float(gt["length"]) / max(cub.extents[0], 1e-6),
-            "grip_radius": radius}
+            "grip_radius": radius,
+            "widest_offset": knob_widest_offset(door, obs.handle, gp) if gt["type"] == "knob" else float("nan")}

@@ -47,3 +47,13 @@ def revolution_axis(uv: np.ndarray, heights: np.ndarray, slice_width: float = 0.
     radii = np.sqrt(np.maximum(x[2:] + c @ c, 0.0))
     slice_heights = np.bincount(k, weights=heights) / np.bincount(k)
     return c + mean, radii, slice_heights
+
+
+def widest_height(radii: np.ndarray, slice_heights: np.ndarray) -> float:
+    """Height (m) of the widest slice of a revolution_axis fit standing at least half as
+    high as the highest slice: where a knob's grip is widest, which is where its centre is
+    defined (the lower half can hold the rosette, as wide as the grip). Biased by how the
+    sensor sees the slice; the library stores that bias per entry."""
+    radii, h = np.asarray(radii, dtype=np.float64), np.asarray(slice_heights, dtype=np.float64)
+    upper = h >= 0.5 * h.max()
+    return float(h[upper][int(np.argmax(radii[upper]))])

@@ -4,7 +4,8 @@ Per entry (one training scan): its VFH (308,), the combined feature vector (VFH,
 size block, cuboid extents, standoff from the door, uprightness, the mounting's relief at
 the two ends; see toolkit.perception.pipeline.combined_features), its handle type, the
 ground truth carried by the template rule (rotation centre and grasp point in template
-coordinates of the entry's own cuboid, length / extent 1, grip radius) and its scan id.
+coordinates of the entry's own cuboid, length / extent 1, grip radius; for knobs, how far
+the widest slice of the revolution fit stands above the true centre) and its scan id.
 Provenance (dataset, split, config, date) is kept as a JSON string.
 """
 from __future__ import annotations
@@ -22,6 +23,11 @@ from .matcher import VFHMatcher
 FORMAT_VERSION = 1
 _ARRAYS = ("descriptors", "features", "labels", "scan_ids", "rc_template", "gp_template",
            "length_ratio", "grip_radius")
+_OPTIONAL = ("widest_offset",)  # absent from libraries built before it: NaN
+# Entry keys of library_entry and the library's array names.
+_ENTRY_KEYS = {"descriptor": "descriptors", "features": "features", "label": "labels", "rc_template": "rc_template",
+               "gp_template": "gp_template", "length_ratio": "length_ratio", "grip_radius": "grip_radius",
+               "widest_offset": "widest_offset"}
 
 
 HISTOGRAM_FEATURES = 308 + 45  # leading columns of the combined features: VFH and its size block
@@ -70,7 +76,7 @@ class VFHLibrary:
     """descriptors (n, 308) float32 VFH; features (n, F) float32 combined features;
     labels (n,) str handle types; scan_ids (n,) str; rc_template, gp_template (n, 3)
     template coordinates (NaN rows: no rotation centre); length_ratio (n,); grip_radius (n,)
-    metres; provenance: dict."""
+    metres; widest_offset (n,) metres, NaN but for knobs; provenance: dict."""
 
     descriptors: np.ndarray
     features: np.ndarray
@@ -81,6 +87,7 @@ class VFHLibrary:
     length_ratio: np.ndarray
     grip_radius: np.ndarray
     provenance: dict = field(default_factory=dict)
+    widest_offset: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.descriptors = np.asarray(self.descriptors, dtype=np.float32).reshape(-1, 308)
@@ -92,9 +99,17 @@ class VFHLibrary:
         self.gp_template = np.asarray(self.gp_template, dtype=np.float64).reshape(n, 3)
         self.length_ratio = np.asarray(self.length_ratio, dtype=np.float64).reshape(n)
         self.grip_radius = np.asarray(self.grip_radius, dtype=np.float64).reshape(n)
+        self.widest_offset = (np.full(n, np.nan) if self.widest_offset is None
+                              else np.asarray(self.widest_offset, dtype=np.float64).reshape(n))
         if self.labels.shape != (n,) or self.scan_ids.shape != (n,):
             raise InputError("library: labels and scan_ids must have one entry per descriptor")
         self._cache: dict = {}
+
+    @classmethod
+    def from_entries(cls, entries: list[dict], scan_ids, provenance: dict) -> "VFHLibrary":
+        """The library of entries made by toolkit.perception.pipeline.library_entry."""
+        return cls(scan_ids=scan_ids, provenance=provenance,
+                   **{name: np.stack([np.asarray(e[key]) for e in entries]) for key, name in _ENTRY_KEYS.items()})
 
     def __len__(self) -> int:
         return len(self.descriptors)
@@ -105,7 +120,7 @@ class VFHLibrary:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, format_version=np.array(FORMAT_VERSION),
                             provenance=np.array(json.dumps(self.provenance, default=str)),
-                            **{k: getattr(self, k) for k in _ARRAYS})
+                            **{k: getattr(self, k) for k in _ARRAYS + _OPTIONAL})
         return path
 
     @classmethod
@@ -119,7 +134,7 @@ class VFHLibrary:
                 missing = [k for k in _ARRAYS if k not in z.files]
                 if missing:
                     raise InputError(f"{path}: not a doorkit library (missing {', '.join(missing)})")
-                arrays = {k: z[k] for k in _ARRAYS}
+                arrays = {k: z[k] for k in _ARRAYS + _OPTIONAL if k in z.files}
                 prov = json.loads(str(z["provenance"])) if "provenance" in z.files else {}
         except InputError:
             raise
