@@ -272,7 +272,7 @@ class HandleExtractor:
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None) -> tuple[np.ndarray, np.ndarray] | None:
         """The handle among candidate clusters ((rows, cols) in the window), or None.
         height, valid: the window's heights above the door (m) and finite-pixel mask, for
-        the truncation test."""
+        the raised-border test (the costliest, so the last)."""
         clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
         fallback = None
         for rr, cc in clusters:
@@ -282,12 +282,12 @@ class HandleExtractor:
             hh = door.heights(p)
             if np.percentile(hh, 95) < self.min_peak_height:
                 continue
+            centre = p.mean(axis=0, keepdims=True)
+            if not door.within_outline(centre)[0]:
+                continue
             if self._width(p, door) > self.max_width:
                 continue
             if height is not None and self.raised_border(rr, cc, height, valid) > self.max_raised_border:
-                continue
-            centre = p.mean(axis=0, keepdims=True)
-            if not door.within_outline(centre)[0]:
                 continue
             # The casing stands proud too, but just outside the leaf's edges; a handle's
             # centre is a few centimetres inside them. Edges can be wrong, so a component
