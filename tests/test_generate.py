@@ -202,6 +202,19 @@ def test_resume_after_kill(dataset, tmp_path):
     assert all(np.array_equal(a[k].depth_mm, b[k].depth_mm) for k in a)
 
 
+def test_resume_refuses_another_generator_version(tmp_path):
+    import yaml
+    from generators import __version__
+    from toolkit.errors import DoorkitError
+    cfg = load_config("configs/datasets/demo.yaml", **CFG)
+    out = tmp_path / "old"
+    out.mkdir()
+    meta = {"name": cfg.name, "generator_version": "0.0.1", "config_hash": cfg.config_hash()}
+    (out / "dataset.yaml").write_text(yaml.safe_dump(meta))
+    with pytest.raises(DoorkitError, match=f"version 0.0.1 on disk, {__version__} now"):
+        generate_dataset(cfg, out, resume=True)
+
+
 def test_damaged_mcap_reported(dataset, tmp_path):
     f = sorted((dataset / "scenes").glob("*.mcap"))[0]
     data = f.read_bytes()

@@ -62,6 +62,9 @@ def _check_existing(out: Path, cfg: DatasetConfig, resume: bool) -> None:
     if old.get("config_hash") != cfg.config_hash():
         raise DoorkitError(f"{out}: --resume with a different config (hash {old.get('config_hash')} on disk, "
                            f"{cfg.config_hash()} now); use a new folder")
+    if old.get("generator_version") != __version__:
+        raise DoorkitError(f"{out}: --resume with another generator (version {old.get('generator_version')} on disk, "
+                           f"{__version__} now: its scenes would not match); use a new folder")
 
 
 def scene_done(out: Path, scene_id: str) -> bool:
