@@ -357,6 +357,16 @@ def test_template_round_trip_and_scaling():
     t = to_template(a, p)[None].repeat(3, 0)
     out = TemplateRule().apply("lever", b, t, t, np.ones(3), np.full(3, 0.01))
     np.testing.assert_allclose(out.grasp_point, q)
+    # Signed along world up, a point above the centre stays above it on a cuboid whose
+    # axes 1 and 2 are turned over (the same handle on a door of the other hand).
+    up = np.array([0.0, 1.0, 0.0])
+    c = Cuboid(b.center, np.diag([-1.0, -1.0, 1.0]), b.extents)
+    lift = np.array([0.0, 0.005, 0.0])
+    assert to_template(b, b.center + lift)[1] == -to_template(c, c.center + lift)[1]  # unsigned: turned over
+    assert to_template(b, b.center + lift, up)[1] == to_template(c, c.center + lift, up)[1] == 0.125
+    above = to_template(a, a.center + lift, up)
+    np.testing.assert_allclose(from_template(c, above, up), c.center + 2 * lift)  # extent 2 is twice a's
+    np.testing.assert_allclose(from_template(a, above, up), a.center + lift)
 
 
 def test_config_rejects_unknown_keys(tmp_path):

@@ -503,8 +503,9 @@ class DoorPipeline:
         rules = {"paper": paper}
         if len(nn):
             lib = self.library
+            up = obs.up if lib.provenance.get("template_up", False) else None
             rules["template"] = self.template_rule.apply(label, cub, lib.rc_template[nn], lib.gp_template[nn],
-                                                         lib.length_ratio[nn], lib.grip_radius[nn])
+                                                         lib.length_ratio[nn], lib.grip_radius[nn], up)
         if label == "push_bar":
             for p in rules.values():
                 p.grasp_point = _push_bar_centre(door, cub, p.grasp_point)
@@ -624,7 +625,7 @@ def library_entry(pipeline: DoorPipeline, cloud: PointCloud, gt: dict) -> dict:
     if gt["type"] == "lever":
         radius = float(np.linalg.norm(fingers[0] - gp))
     return {"descriptor": obs.descriptor, "features": obs.features, "label": gt["type"],
-            "rc_template": to_template(cub, None if rc is None else np.asarray(rc)),
-            "gp_template": to_template(cub, gp), "length_ratio": float(gt["length"]) / max(cub.extents[0], 1e-6),
+            "rc_template": to_template(cub, None if rc is None else np.asarray(rc), obs.up),
+            "gp_template": to_template(cub, gp, obs.up), "length_ratio": float(gt["length"]) / max(cub.extents[0], 1e-6),
             "grip_radius": radius,
             "widest_offset": knob_widest_offset(door, obs.handle, gp) if gt["type"] == "knob" else float("nan")}

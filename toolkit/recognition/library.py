@@ -107,8 +107,10 @@ class VFHLibrary:
 
     @classmethod
     def from_entries(cls, entries: list[dict], scan_ids, provenance: dict) -> "VFHLibrary":
-        """The library of entries made by toolkit.perception.pipeline.library_entry."""
-        return cls(scan_ids=scan_ids, provenance=provenance,
+        """The library of entries made by toolkit.perception.pipeline.library_entry, whose
+        templates sign axis 2 along world up (provenance "template_up"; libraries without
+        it are read the older way)."""
+        return cls(scan_ids=scan_ids, provenance={**provenance, "template_up": True},
                    **{name: np.stack([np.asarray(e[key]) for e in entries]) for key, name in _ENTRY_KEYS.items()})
 
     def __len__(self) -> int:

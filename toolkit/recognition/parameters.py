@@ -11,8 +11,8 @@ lengths of the points' bounding box in that frame.
 Paper's rule: the rotation centre is the cuboid end nearer the spindle plus a type offset,
 the grasp point the other end minus alpha * length (0.2 < alpha < 0.5), fixed handles and
 knobs take central points. Template rule: library entries store their ground-truth points
-in their own handle frame, normalised by the extents along axes 1-2 and as an offset from
-the front face along axis 3; the values of the matched entries (median over them) are
+in their own handle frame, normalised by the extents along axes 1-2 (the axis-2 value
+signed along world up) and as an offset from the front face along axis 3; the values of the matched entries (median over them) are
 mapped onto the query's frame.
 """
 from __future__ import annotations
@@ -85,21 +85,32 @@ def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
     return Cuboid(center=rot @ ((lo + hi) / 2.0), rotation=rot, extents=hi - lo)
 
 
-def to_template(cuboid: Cuboid, point: np.ndarray | None) -> np.ndarray:
+def _up_sign(cuboid: Cuboid, up: np.ndarray | None) -> float:
+    # Axis 2 = axis 3 x axis 1 turns over with axis 1 (toward the hinge): measured along
+    # world up instead, a template means the same on a left- and a right-hinged door.
+    if up is None:
+        return 1.0
+    return 1.0 if cuboid.rotation[:, 1] @ np.asarray(up, dtype=np.float64) >= 0 else -1.0
+
+
+def to_template(cuboid: Cuboid, point: np.ndarray | None, up: np.ndarray | None = None) -> np.ndarray:
     """Template coordinates (3,) of a point: fractions of extents 1-2 from the centre, and
-    metres behind the front face along axis 3. NaN for a missing point."""
+    metres behind the front face along axis 3. NaN for a missing point. up: (3,) world up
+    in the cuboid's parent frame; when given, the axis-2 fraction is signed along it
+    (axis 2 turned to have a non-negative up component)."""
     if point is None:
         return np.full(3, np.nan)
     x = cuboid.to_local(np.asarray(point, dtype=np.float64))
     e = np.where(cuboid.extents > 0, cuboid.extents, 1.0)
-    return np.array([x[0] / e[0], x[1] / e[1], x[2] - cuboid.extents[2] / 2.0])
+    return np.array([x[0] / e[0], _up_sign(cuboid, up) * x[1] / e[1], x[2] - cuboid.extents[2] / 2.0])
 
 
-def from_template(cuboid: Cuboid, t: np.ndarray) -> np.ndarray:
-    """Inverse of to_template on another cuboid: (3,) point in the parent frame."""
+def from_template(cuboid: Cuboid, t: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
+    """Inverse of to_template (with the same `up` convention) on another cuboid: (3,) point
+    in the parent frame."""
     t = np.asarray(t, dtype=np.float64)
     e = cuboid.extents
-    return cuboid.to_world(np.array([t[0] * e[0], t[1] * e[1], t[2] + e[2] / 2.0]))
+    return cuboid.to_world(np.array([t[0] * e[0], _up_sign(cuboid, up) * t[1] * e[1], t[2] + e[2] / 2.0]))
 
 
 @dataclass
@@ -157,13 +168,14 @@ class TemplateRule:
     module docstring) mapped onto the query cuboid."""
 
     def apply(self, handle_type: str, cuboid: Cuboid, rc_t: np.ndarray, gp_t: np.ndarray,
-              length_ratio: np.ndarray, grip_radius: np.ndarray) -> HandleParameters:
+              length_ratio: np.ndarray, grip_radius: np.ndarray, up: np.ndarray | None = None) -> HandleParameters:
         """rc_t, gp_t: (k, 3) template coordinates of the matched entries (NaN rows for
-        fixed handles); length_ratio: (k,) handle length / extent 1; grip_radius (k,) m."""
-        gp = from_template(cuboid, np.nanmedian(gp_t, axis=0))
+        fixed handles); length_ratio: (k,) handle length / extent 1; grip_radius (k,) m;
+        up: the world up the templates were signed by (see to_template), or None."""
+        gp = from_template(cuboid, np.nanmedian(gp_t, axis=0), up)
         rc = None
         if handle_type not in FIXED_TYPES and np.isfinite(rc_t).any():
-            rc = from_template(cuboid, np.nanmedian(rc_t, axis=0))
+            rc = from_template(cuboid, np.nanmedian(rc_t, axis=0), up)
         a1 = cuboid.rotation[:, 0] if handle_type != "knob" else -cuboid.rotation[:, 1]
         length = float(np.median(length_ratio) * cuboid.extents[0])
         return HandleParameters(rc, gp, length, a1, float(np.median(grip_radius)))
