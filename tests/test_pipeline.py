@@ -488,3 +488,18 @@ def test_shipped_library_on_unseen_scenes(fresh_scans):
         gp_err.append(np.linalg.norm(np.subtract(res.grasp_point, gt["grasp_point"])))
     assert ok >= 14 and right >= 13 and side >= 13
     assert np.median(gp_err) < 0.012
+
+
+def test_bin_percentiles_match_numpy():
+    from toolkit.recognition.hinge_side import MIN_BIN_POINTS, _bin_percentiles
+    rng = np.random.default_rng(0)
+    bins = rng.integers(0, 40, 2000)
+    values = rng.normal(size=2000)
+    out = _bin_percentiles(bins, values, 45, (2.0, 50.0, 98.0))
+    for i in range(45):
+        sel = values[bins == i]
+        for row, q in zip(out, (2.0, 50.0, 98.0)):
+            if len(sel) >= MIN_BIN_POINTS:
+                assert row[i] == pytest.approx(np.percentile(sel, q), abs=1e-12)
+            else:
+                assert np.isnan(row[i])

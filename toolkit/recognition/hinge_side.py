@@ -152,6 +152,25 @@ def _bar_axis(door, up: np.ndarray, cuboid) -> np.ndarray:
     return a1 * np.sign(a1 @ right) if abs(a1 @ right) > 0.9 else right
 
 
+def _bin_percentiles(bins: np.ndarray, values: np.ndarray, n_bins: int, qs) -> np.ndarray:
+    """(len(qs), n_bins) percentiles qs (0-100, numpy's linear rule) of values (N,) per bin
+    index bins (N,) in [0, n_bins); NaN for bins of fewer than MIN_BIN_POINTS values. One
+    sort for all bins instead of a percentile call per bin."""
+    order = np.lexsort((values, bins))
+    v = values[order]
+    counts = np.bincount(bins, minlength=n_bins)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    ok = counts >= MIN_BIN_POINTS
+    n, first = counts[ok], starts[ok]
+    out = np.full((len(qs), n_bins), np.nan)
+    for i, q in enumerate(qs):
+        pos = q / 100.0 * (n - 1)
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, n - 1)
+        out[i, ok] = v[first + lo] + (v[first + hi] - v[first + lo]) * (pos - lo)
+    return out
+
+
 def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near_points: np.ndarray,
                    near_heights: np.ndarray, near_border: np.ndarray | None = None) -> str | None:
     """Hinge side of a push bar from its two end housings, measured in a band along the bar.
@@ -196,16 +215,10 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     lo = t.min()
     b = ((t - lo) / BIN).astype(np.int64)
     nb = int(b.max()) + 1
-    cnt = np.bincount(b, minlength=nb)
-    order = np.argsort(b, kind="stable")
-    cuts = np.cumsum(cnt)[:-1]
-    span = np.full(nb, np.nan)
-    h90 = np.full(nb, np.nan)
-    for i, (gs, gh) in enumerate(zip(np.split(s[order], cuts), np.split(h[order], cuts))):
-        if len(gs) >= MIN_BIN_POINTS:
-            # 2nd-98th percentiles: a few stray pixels do not make a bin tall.
-            span[i] = np.percentile(gs, 98) - np.percentile(gs, 2)
-            h90[i] = np.percentile(gh, 90)
+    # 2nd-98th percentiles: a few stray pixels do not make a bin tall.
+    s02, s98 = _bin_percentiles(b, s, nb, (2.0, 98.0))
+    span = s98 - s02
+    h90 = _bin_percentiles(b, h, nb, (90.0,))[0]
     occupied = np.isfinite(span)
     span, h90 = _median3(span), _median3(h90)
     segments = _runs(occupied, SEGMENT_GAP_BINS)
