@@ -186,3 +186,24 @@ def test_chi2_tiles_cover_large_libraries(rng):
     B = rng.random((1300, 10)).astype(np.float32)
     expected = (((A[:, None, :] - B[None]) ** 2) / (A[:, None, :] + B[None])).sum(axis=2)
     np.testing.assert_allclose(chi2_distances(A, B), expected, rtol=1e-5)
+
+
+def test_calibrated_classifier_scores_follow_the_evidence():
+    from toolkit.recognition.library import calibrated, make_classifier
+    rng = np.random.default_rng(0)
+    # Two types told apart by their cue columns only (after the 353 histogram columns).
+    X = rng.normal(size=(300, 361))
+    y = np.where(np.arange(300) < 150, "knob", "lever")
+    X[150:, 353:] += 3.0
+    clf = calibrated(make_classifier("svc", n_samples=len(X)), y).fit(X, y)
+    probe = rng.normal(size=(3, 361))
+    probe[1, 353:] += 3.0
+    probe[2, 353:] += 1.5  # half way: no evidence either way
+    p = clf.predict_proba(probe)
+    assert list(clf.classes_) == ["knob", "lever"]
+    assert p[0, 0] > 0.9 and p[1, 1] > 0.9
+    assert 0.2 < p[2, 0] < 0.8
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    # A type with one entry leaves nothing to calibrate on: the classifier stays as it is.
+    plain = make_classifier("svc", n_samples=len(X))
+    assert calibrated(plain, np.array(["knob"] * 299 + ["lever"])) is plain

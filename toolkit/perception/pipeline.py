@@ -367,7 +367,8 @@ class DoorPipeline:
 
     def classify(self, obs: Observation) -> tuple[str, float, np.ndarray]:
         """(type or "unknown", score, indices of the k nearest library entries of that type).
-        score: share of the k neighbours' votes (vfh_nn) or the decision margin's share."""
+        score: share of the k neighbours' votes (vfh_nn) or the classifier's calibrated
+        probability of the type (combined)."""
         if self.library is None or len(self.library) == 0:
             raise DoorkitError("no library: build one with `doorkit library build`")
         rc = self.config.recognition
@@ -382,13 +383,11 @@ class DoorPipeline:
             # A library built before the uprightness and relief cues has the older leading
             # columns only.
             x = obs.features[None, :lib.features.shape[1]]
-            label = str(clf.predict(x)[0])
-            score = 1.0
             if hasattr(clf, "predict_proba"):
-                try:
-                    score = float(clf.predict_proba(x)[0].max())
-                except AttributeError:
-                    score = 1.0
+                proba = clf.predict_proba(x)[0]
+                label, score = str(clf.classes_[int(np.argmax(proba))]), float(proba.max())
+            else:
+                label, score = str(clf.predict(x)[0]), 1.0
             if rc.reject_threshold is not None:
                 d, _ = matcher.kneighbors(obs.descriptor[None], 1)
                 if d[0, 0] > rc.reject_threshold:

@@ -71,6 +71,28 @@ def make_classifier(kind: str = "svc", random_state: int = 0, n_samples: int | N
     raise InputError(f"unknown classifier {kind!r} (svc, random_forest, hist_gb)")
 
 
+CALIBRATION_FOLDS = 5
+
+
+def calibration_folds(labels: np.ndarray) -> int:
+    """Folds for calibrating on these labels: CALIBRATION_FOLDS, fewer when a type has
+    fewer entries, 0 when a type has fewer than 2 (nothing to calibrate on)."""
+    smallest = int(np.unique(np.asarray(labels), return_counts=True)[1].min())
+    return 0 if smallest < 2 else min(CALIBRATION_FOLDS, smallest)
+
+
+def calibrated(classifier, labels: np.ndarray):
+    """The classifier wrapped to give calibrated probabilities (Platt's sigmoid fitted on
+    out-of-fold decision values over calibration_folds(labels) folds, then the classifier
+    refitted on all entries): predict_proba scores a type, where an SVC alone has no
+    probabilities. Unwrapped when there are no folds to calibrate on."""
+    from sklearn.calibration import CalibratedClassifierCV
+    folds = calibration_folds(labels)
+    if folds == 0:
+        return classifier
+    return CalibratedClassifierCV(classifier, method="sigmoid", cv=folds, ensemble=False)
+
+
 @dataclass
 class VFHLibrary:
     """descriptors (n, 308) float32 VFH; features (n, F) float32 combined features;
@@ -154,12 +176,20 @@ class VFHLibrary:
 
     def classifier(self, kind: str = "svc"):
         """The combined-feature classifier fitted on the features (cached; fitted at first
-        use because the .npz stores data, not pickled models)."""
+        use because the .npz stores data, not pickled models); the SVC calibrated (see
+        `calibrated`)."""
         key = ("combined", kind)
         if key not in self._cache:
             if len(np.unique(self.labels)) < 2:
                 raise InputError("library: the combined classifier needs at least two handle types")
-            self._cache[key] = make_classifier(kind, n_samples=len(self.features)).fit(self.features, self.labels)
+            n = len(self.features)
+            folds = calibration_folds(self.labels) if kind == "svc" else 0  # forests have probabilities
+            # A calibration fold trains on fewer entries (stratified: a few fewer again).
+            n_fit = n - (-(-n // folds) + len(np.unique(self.labels))) if folds else n
+            clf = make_classifier(kind, n_samples=max(n_fit, 2))
+            if folds:
+                clf = calibrated(clf, self.labels)
+            self._cache[key] = clf.fit(self.features, self.labels)
         return self._cache[key]
 
     def summary(self) -> dict[str, int]:
