@@ -241,8 +241,9 @@ class HandleExtractor:
 
     def raised_border(self, rr, cc, height, valid) -> float:
         """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
-        wide) that stand at least half as high as the piece's median height, or above
-        max_height. A handle is ringed by its door (and a mounting under 1.2 cm); a high
+        wide) that stand at least half as high as the piece's median height (or above
+        max_height, if that is lower). height: (H, W) metres above the door plane, NaN
+        where there is no point; valid: (H, W) bool, the pixels with a point. A handle is ringed by its door (and a mounting under 1.2 cm); a high
         border means the piece is a slice of something larger: a box face fragmented by
         the clustering, a wall seen obliquely, cut out by the height band."""
         h, w = valid.shape
