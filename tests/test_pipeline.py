@@ -414,6 +414,15 @@ def test_library_save_load_round_trip(tiny_library, tmp_path):
             if item != "widest_offset.npy":
                 dst.writestr(item, src.read(item))
     assert np.isnan(VFHLibrary.load(old).widest_offset).all()
+    # Arrays of mismatched lengths: one clear error naming the file.
+    from toolkit.errors import InputError
+    with np.load(path) as z:
+        arrays = dict(z)
+    arrays["widest_offset"] = arrays["widest_offset"][:-1]
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(InputError, match="bad.npz: inconsistent library arrays"):
+        VFHLibrary.load(bad)
 
 
 def test_pipeline_on_generated_scans(tiny_dataset, tiny_library):

@@ -164,7 +164,10 @@ class VFHLibrary:
             raise
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise InputError(f"{path}: cannot read library ({(str(e).splitlines() or [type(e).__name__])[0]})") from None
-        return cls(provenance=prov, **arrays)
+        try:
+            return cls(provenance=prov, **arrays)
+        except ValueError as e:  # arrays of mismatched lengths
+            raise InputError(f"{path}: inconsistent library arrays ({(str(e).splitlines() or ['?'])[0]})") from None
 
     def matcher(self, n_neighbors: int = 6, reject_threshold: float | None = None) -> VFHMatcher:
         """A VFHMatcher fitted on the descriptors (cached per parameters)."""
