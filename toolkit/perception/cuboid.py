@@ -69,6 +69,16 @@ def canonical_axes(rotation: np.ndarray, extents: np.ndarray, center: np.ndarray
     return np.column_stack([a1, np.cross(a3, a1), a3]), ext
 
 
+def in_plane_axes(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(along, across): the principal directions, unit (3,), of points (N, 3) projected on
+    the plane of unit normal (3,); along has the larger spread, both are normal to it."""
+    q = np.asarray(points, dtype=np.float64)
+    q = q - q.mean(axis=0)
+    q -= np.outer(q @ normal, normal)
+    _, vecs = np.linalg.eigh(q.T @ q)  # ascending: the normal (no spread left), across, along
+    return vecs[:, 2], vecs[:, 1]
+
+
 def fit_cuboid(points: np.ndarray, viewpoint=(0.0, 0.0, 0.0), robust: bool = False) -> Cuboid:
     """Minimal-volume oriented bounding box of (N >= 4, 3) points (metres).
 

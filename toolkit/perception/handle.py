@@ -20,6 +20,7 @@ from scipy import ndimage
 from ..cloud import PointCloud
 from ..errors import DoorkitError
 from .clustering import euclidean_cluster_extraction, euclidean_cluster_extraction_organized
+from .cuboid import in_plane_axes
 from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
 from .door import Door
 from .filters import statistical_outlier_removal
@@ -262,12 +263,8 @@ class HandleExtractor:
 
     def _width(self, p: np.ndarray, door: Door) -> float:
         """Extent (m) of points (N, 3) across their principal direction in the door plane."""
-        q = p - p.mean(axis=0)
-        q = q - np.outer(q @ door.normal, door.normal)
-        _, vecs = np.linalg.eigh(q.T @ q)
-        # Ascending eigenvalues: the normal (no spread left), across, along.
-        s = q @ vecs[:, 1]
-        lo, hi = np.percentile(s, [1, 99])
+        _, across = in_plane_axes(p, door.normal)
+        lo, hi = np.percentile((p - p.mean(axis=0)) @ across, [1, 99])
         return float(hi - lo)
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None) -> tuple[np.ndarray, np.ndarray] | None:

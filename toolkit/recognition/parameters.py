@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, InputError
-from ..perception.cuboid import Cuboid, fit_cuboid
+from ..perception.cuboid import Cuboid, fit_cuboid, in_plane_axes
 
 FIXED_TYPES = ("pull_handle", "push_bar")
 ALPHA_RANGE = (0.2, 0.5)
@@ -64,10 +64,8 @@ def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
         a1 = box.rotation[:, k1]
     elif method == "door_aligned":
         a3 = n
-        q = p - p.mean(axis=0)
-        q -= np.outer(q @ n, n)
-        _, vecs = np.linalg.eigh(q.T @ q)
-        a1 = vecs[:, 2] - (vecs[:, 2] @ n) * n
+        along, _ = in_plane_axes(p, n)
+        a1 = along - (along @ n) * n
     else:
         raise ConfigError(f"cuboid method must be door_aligned or obb, got {method!r}")
     a1 /= np.linalg.norm(a1)
