@@ -135,8 +135,8 @@ class DoorDetector:
                  concave_alpha: float = 0.1, edge_row_step: int = 2, edge_line_threshold: float = 0.008,
                  edge_plane_threshold: float = 0.006, edge_median_px: int = 5, edge_gap_px: int = 3,
                  min_run_fraction: float = 0.5, voxel_size: float = 0.01, min_door_points: int = 300,
-                 edge_noise_k: float = 1.5, join_coplanar: bool = True, focal_px: float = KINECT_FOCAL_PX, baseline: float = KINECT_BASELINE,
-                 disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
+                 edge_noise_k: float = 1.5, join_coplanar: bool = True, focal_px: float = KINECT_FOCAL_PX,
+                 baseline: float = KINECT_BASELINE, disparity_subpixel: int = KINECT_DISPARITY_SUBPIXEL):
         self.stride = stride
         self.distance_threshold = distance_threshold
         self.point_color_threshold = point_color_threshold

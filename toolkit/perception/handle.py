@@ -244,9 +244,10 @@ class HandleExtractor:
         """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
         wide) that stand at least half as high as the piece's median height (or above
         max_height, if that is lower). height: (H, W) metres above the door plane, NaN
-        where there is no point; valid: (H, W) bool, the pixels with a point. A handle is ringed by its door (and a mounting under 1.2 cm); a high
-        border means the piece is a slice of something larger: a box face fragmented by
-        the clustering, a wall seen obliquely, cut out by the height band."""
+        where there is no point; valid: (H, W) bool, the pixels with a point. A handle is
+        ringed by its door (and a mounting under 1.2 cm); a high border means the piece is
+        a slice of something larger: a box face fragmented by the clustering, a wall seen
+        obliquely, cut out by the height band."""
         h, w = valid.shape
         r0, r1 = max(rr.min() - 2, 0), min(rr.max() + 3, h)
         c0, c1 = max(cc.min() - 2, 0), min(cc.max() + 3, w)

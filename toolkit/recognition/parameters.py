@@ -12,8 +12,8 @@ Paper's rule: the rotation centre is the cuboid end nearer the spindle plus a ty
 the grasp point the other end minus alpha * length (0.2 < alpha < 0.5), fixed handles and
 knobs take central points. Template rule: library entries store their ground-truth points
 in their own handle frame, normalised by the extents along axes 1-2 (the axis-2 value
-signed along world up) and as an offset from the front face along axis 3; the values of the matched entries (median over them) are
-mapped onto the query's frame.
+signed along world up) and as an offset from the front face along axis 3; the values of
+the matched entries (median over them) are mapped onto the query's frame.
 """
 from __future__ import annotations
 
