@@ -512,3 +512,35 @@ def test_bin_percentiles_match_numpy():
                 assert row[i] == pytest.approx(np.percentile(sel, q), abs=1e-12)
             else:
                 assert np.isnan(row[i])
+
+
+def test_unorganised_scans_are_recognised_as_organised_ones(fresh_scans):
+    """The same scans as unorganised clouds in a shuffled order (a PCD saved without NaNs)
+    give the organised result, and with half a pixel of noise across the rays the handle
+    is still found in at least 13 of 16 scans, its type right in at least 12 and the grasp
+    point within 15 mm on the median."""
+    from toolkit.perception.pipeline import DEFAULT_LIBRARY
+
+    pipe = DoorPipeline(load_pipeline_config(), VFHLibrary.load(DEFAULT_LIBRARY))
+    rng = np.random.default_rng(7)
+    ok = right = 0
+    gp_err = []
+    for scan in fresh_scans[:8]:
+        cloud = scan.cloud()
+        order = rng.permutation(len(cloud))
+        a, b = pipe.run(cloud), pipe.run(PointCloud(cloud.points[order], cloud.colors[order]))
+        assert (a.status, a.type, a.hinge_side) == (b.status, b.type, b.hinge_side)
+        if a.status == "ok":
+            assert np.allclose(a.grasp_point, b.grasp_point, atol=1e-9)
+    for scan in fresh_scans:
+        cloud, gt = scan.cloud(), scan.ground_truth
+        p = cloud.points.copy()
+        p[:, :2] += rng.normal(0, 0.5 / 580.0, (len(p), 2)) * p[:, 2:3]
+        res = pipe.run(PointCloud(p, cloud.colors))
+        if res.status != "ok":
+            continue
+        ok += 1
+        right += res.type == gt["type"]
+        gp_err.append(np.linalg.norm(np.subtract(res.grasp_point, gt["grasp_point"])))
+    assert ok >= 13 and right >= 12
+    assert np.median(gp_err) < 0.015

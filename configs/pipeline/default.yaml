@@ -7,6 +7,10 @@ sensor:                # the depth sensor (Kinect v1) whose noise sets the door 
 pass_through:          # pcl::PassThrough on z (depth), metres
   z_min: 0.3
   z_max: 4.5
+range_image:           # unorganised clouds (PCD with HEIGHT 1, PLY, arrays) seen from the origin
+  enabled: true                # are projected to a planar range image and take the organised stages
+  pitch: null                  # rad per pixel; null: the rays' own spacing
+  max_side: 2048               # pixels
 door:
   stride: 4                    # pixel step of the grid used for colour region growing
   distance_threshold: 0.03     # RegionGrowingRGB setDistanceThreshold (m)

@@ -31,6 +31,7 @@ from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCA
 from .door import Door, DoorDetector, NoDoorError
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
+from .range_image import organize
 from .revolution import revolution_axis, widest_height
 from .surface import to_plane_coordinates
 from .vfh import F4, vfh
@@ -48,6 +49,15 @@ class _Strict(BaseModel):
 class PassThroughConfig(_Strict):
     z_min: float = Field(0.3, ge=0.0)  # m
     z_max: float = Field(4.5, gt=0.0)
+
+
+class RangeImageConfig(_Strict):
+    """Unorganised single-view clouds are projected to a planar range image first
+    (perception.range_image), so that they take the organised stages."""
+
+    enabled: bool = True
+    pitch: float | None = Field(None, gt=0)  # rad per pixel; None: the rays' own spacing
+    max_side: int = Field(2048, ge=16)  # pixels
 
 
 class DoorStageConfig(_Strict):
@@ -135,6 +145,7 @@ class SensorModelConfig(_Strict):
 class PipelineConfig(_Strict):
     sensor: SensorModelConfig = SensorModelConfig()
     pass_through: PassThroughConfig = PassThroughConfig()
+    range_image: RangeImageConfig = RangeImageConfig()
     door: DoorStageConfig = DoorStageConfig()
     handle: HandleStageConfig = HandleStageConfig()
     recognition: RecognitionConfig = RecognitionConfig()
@@ -293,6 +304,9 @@ class DoorPipeline:
             keep = pass_through(cloud.points, "z", limits)
             if not keep.all():
                 cloud = cloud.select(keep)
+            if c.range_image.enabled and limits[0] > 0 and len(cloud) >= 2:
+                cloud = organize(cloud, c.range_image.pitch, c.range_image.max_side)
+                images = cloud.organized_images()
         if len(cloud) < c.door.min_door_points // 4:
             raise NoDoorError("no door: too few points in the depth range")
         t = _lap(timing, "pass_through", t)

@@ -1,0 +1,160 @@
+"""Planar range image of an unorganised single-view cloud (after pcl::RangeImagePlanar).
+
+A depth scan saved without its image structure (a PCD with HEIGHT 1, a PLY, an array) still
+holds one point per ray of a pinhole sensor at the origin of its frame. Projecting the points
+back, u = x / (z * pitch), v = y / (z * pitch), onto a grid whose pitch is the rays' own
+angular spacing restores the pixel neighbourhoods that the organised stages work on. Where
+two points fall in one pixel, the nearer one is kept (what the sensor would have seen).
+
+Frame: the camera optical frame (x right, y down, z forward), the sensor at the origin.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..cloud import PointCloud
+from ..errors import InputError
+
+PITCH_WINDOWS = 8  # windows of the image whose nearest-ray spacings set the pitch
+WINDOW_RAYS = 16  # half side of a window, in rough pixels
+GRID_AGREEMENT = 0.8  # nearest spacing / one-ray-per-pixel size above which rays are a grid
+IRREGULAR_COARSEN = 1.2  # pixel size of irregular rays, in one-ray-per-pixel sizes
+
+
+def angular_pitch(points: np.ndarray, seed: int = 0) -> float:
+    """The rays' angular spacing (rad, on the z = 1 plane) of points (N, 3) with z > 0:
+    the median distance from a ray to its nearest distinct ray, over PITCH_WINDOWS windows
+    of the image (a k-d tree over a whole 300 k-point scan costs more than the rest)."""
+    p = np.asarray(points, dtype=np.float64)
+    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    if len(a) < 2:
+        raise InputError("a range image needs at least two distinct rays")
+    span = np.array([np.ptp(a), np.ptp(b)])
+    rough = float(np.sqrt(max(span[0] * span[1], span.max() ** 2 * 1e-6) / len(a)))
+    rng = np.random.default_rng(seed)
+    gaps = []
+    half = WINDOW_RAYS * rough
+    for i in rng.choice(len(a), min(PITCH_WINDOWS, len(a)), replace=False):
+        near = np.flatnonzero(np.abs(a - a[i]) < half)
+        near = near[np.abs(b[near] - b[i]) < half]
+        w = np.column_stack([a[near], b[near]])
+        if len(w) < 3:
+            continue
+        d, _ = cKDTree(w).query(w, k=3)
+        # Coincident rays (a point saved twice) say nothing about the spacing.
+        gaps.append(np.where(d[:, 1] > 0, d[:, 1], d[:, 2]))
+    gaps = np.concatenate(gaps) if gaps else np.zeros(0)
+    gaps = gaps[gaps > 0]
+    if len(gaps) == 0:
+        raise InputError("a range image needs at least two distinct rays")
+    return float(np.median(gaps))
+
+
+def density_pitch(points: np.ndarray, seed: int = 0) -> float:
+    """The pixel size (rad, on the z = 1 plane) at which the densest parts of the image of
+    points (N, 3), z > 0, hold one ray per pixel: the side of a window over the square root
+    of its ray count, at the 20th percentile over PITCH_WINDOWS windows (windows over holes
+    or the image's border count fewer rays and give larger values)."""
+    p = np.asarray(points, dtype=np.float64)
+    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    rough = float(np.sqrt(max(np.ptp(a) * np.ptp(b), 1e-12) / len(a)))
+    half = WINDOW_RAYS * rough
+    rng = np.random.default_rng(seed)
+    est = []
+    for i in rng.choice(len(a), min(2 * PITCH_WINDOWS, len(a)), replace=False):
+        near = np.flatnonzero(np.abs(a - a[i]) < half)
+        n = np.count_nonzero(np.abs(b[near] - b[i]) < half)
+        est.append(2.0 * half / np.sqrt(n))
+    return float(np.percentile(est, 20))
+
+
+def grid_pitch(points: np.ndarray) -> float:
+    """The pixel size (rad) of the range image of points (N, 3), z > 0: the rays' nearest
+    spacing when the rays lie on a grid (a pinhole scan saved without its structure), else
+    (rays jittered by noise added across the rays, or thinned out) IRREGULAR_COARSEN times
+    the size holding one ray per pixel, so that most pixels still get a ray."""
+    nearest, dense = angular_pitch(points), density_pitch(points)
+    if nearest >= GRID_AGREEMENT * dense:
+        return nearest
+    return IRREGULAR_COARSEN * dense
+
+
+def _settle(fa: np.ndarray, fb: np.ndarray, z: np.ndarray, w: int, h: int, passes: int = 3):
+    """Pixels (col, row) of rays at image coordinates fa, fb (N,) (pixels): the nearest
+    pixel, and for rays that lose their pixel to a nearer one (z, m) a free 4-neighbour on
+    the side they lean toward, over `passes` passes. Returns col, row (N,) int64 and
+    keep (N,) bool (the rays left without a pixel are dropped)."""
+    col = np.clip(np.floor(fa + 0.5).astype(np.int64), 0, w - 1)
+    row = np.clip(np.floor(fb + 0.5).astype(np.int64), 0, h - 1)
+    pix = row * w + col
+    keep = _first_per_pixel(pix, z)
+    ra, rb = fa - col, fb - row
+    moves = [(np.sign(ra).astype(np.int64), 0), (0, np.sign(rb).astype(np.int64))]
+    for k in range(passes):
+        lost = np.flatnonzero(~keep)
+        if len(lost) == 0:
+            break
+        occupied = np.zeros(w * h, dtype=bool)
+        occupied[pix[keep]] = True
+        # The axis the ray leans most along first, then the other.
+        first_a = np.abs(ra[lost]) >= np.abs(rb[lost])
+        use_a = first_a if k % 2 == 0 else ~first_a
+        dc = np.where(use_a, moves[0][0][lost], 0)
+        dr = np.where(use_a, 0, moves[1][1][lost])
+        c2, r2 = col[lost] + dc, row[lost] + dr
+        inside = (dc != 0) | (dr != 0)
+        inside &= (c2 >= 0) & (c2 < w) & (r2 >= 0) & (r2 < h)
+        cand = lost[inside]
+        p2 = (r2 * w + c2)[inside]
+        free = ~occupied[p2]
+        cand, p2 = cand[free], p2[free]
+        if len(cand) == 0:
+            continue
+        won = _first_per_pixel(p2, z[cand])
+        cand, p2 = cand[won], p2[won]
+        pix[cand] = p2
+        col[cand], row[cand] = p2 % w, p2 // w
+        keep[cand] = True
+    return col, row, keep
+
+
+def _first_per_pixel(pix: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(N,) bool: the ray is the nearest (smallest z) of those sharing its pixel."""
+    keep = np.ones(len(pix), dtype=bool)
+    shared = np.flatnonzero(np.bincount(pix)[pix] > 1)
+    if len(shared):
+        order = shared[np.lexsort((z[shared], pix[shared]))]
+        keep[order[np.r_[False, pix[order][1:] == pix[order][:-1]]]] = False
+    return keep
+
+
+def organize(cloud: PointCloud, pitch: float | None = None, max_side: int = 2048) -> PointCloud:
+    """The cloud as an organised scan: each point gets the pixel of its ray.
+
+    cloud: unorganised, camera optical frame, every point with z > 0 (pass-through first).
+    pitch: angular size of a pixel (rad at the image centre); None estimates it with
+        grid_pitch. The grid is coarsened when either side would exceed max_side pixels.
+    Returns a PointCloud with pixels and image_shape, colours kept. A ray that loses its
+    pixel to a nearer one takes a free neighbouring pixel if it leans toward one (rays off
+    a grid), else is dropped (what the sensor would have seen).
+    """
+    p = cloud.points
+    if len(p) < 2:
+        raise InputError("a range image needs at least two points")
+    if not (p[:, 2] > 0).all():
+        raise InputError("a range image needs every point in front of the sensor (z > 0)")
+    pitch = grid_pitch(p) if pitch is None else float(pitch)
+    if not pitch > 0:
+        raise InputError(f"range image pitch must be positive, got {pitch}")
+    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    a0, b0 = a.min(), b.min()
+    pitch = max(pitch, max(a.max() - a0, b.max() - b0) / (max_side - 1))
+    fa, fb = (a - a0) / pitch, (b - b0) / pitch
+    w, h = int(fa.max() + 0.5) + 1, int(fb.max() + 0.5) + 1
+    col, row, keep = _settle(fa, fb, p[:, 2], w, h)
+    pix = row * w + col
+    if keep.all():
+        return PointCloud(points=p, colors=cloud.colors, pixels=pix, image_shape=(h, w), frame=cloud.frame)
+    return PointCloud(points=p[keep], colors=None if cloud.colors is None else cloud.colors[keep],
+                      pixels=pix[keep], image_shape=(h, w), frame=cloud.frame)
