@@ -544,3 +544,23 @@ def test_unorganised_scans_are_recognised_as_organised_ones(fresh_scans):
         gp_err.append(np.linalg.norm(np.subtract(res.grasp_point, gt["grasp_point"])))
     assert ok >= 13 and right >= 12
     assert np.median(gp_err) < 0.015
+
+
+def test_scans_without_colours_leave_the_colour_cue_out(fresh_scans):
+    """A depth-only cloud is classified without the colour columns (not with their shares
+    imputed): the handle is found in at least 13 of 16 scans and its type right in at least
+    12."""
+    from toolkit.perception.pipeline import DEFAULT_LIBRARY, N_COLOUR_FEATURES
+
+    lib = VFHLibrary.load(DEFAULT_LIBRARY)
+    pipe = DoorPipeline(load_pipeline_config(), lib)
+    ok = right = 0
+    for scan in fresh_scans:
+        cloud, gt = scan.cloud(), scan.ground_truth
+        res = pipe.run(PointCloud(cloud.points, None, cloud.pixels, cloud.image_shape))
+        ok += res.status == "ok"
+        right += res.type == gt["type"]
+    assert ok >= 13 and right >= 12
+    width = lib.features.shape[1]
+    assert ("combined", "svc", width - N_COLOUR_FEATURES) in lib._cache
+    assert ("combined", "svc", width) not in lib._cache

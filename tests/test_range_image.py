@@ -8,7 +8,8 @@ import pytest
 
 from toolkit.cloud import PointCloud
 from toolkit.errors import InputError
-from toolkit.perception.range_image import angular_pitch, density_pitch, grid_pitch, organize
+from toolkit.perception.range_image import (IRREGULAR_COARSEN, angular_pitch, density_pitch, grid_pitch,
+                                            organize)
 
 
 def _grid_scan(h=120, w=160, f=580.0, seed=0):
@@ -60,7 +61,8 @@ def test_irregular_rays_still_fill_the_image(kind):
     h, w = cloud.image_shape
     assert len(np.unique(cloud.pixels)) == len(cloud)
     assert len(cloud) / (h * w) > 0.9  # pixels with a ray
-    assert len(cloud) / len(pts) > 0.6  # rays with a pixel
+    # Pixels IRREGULAR_COARSEN times the one-ray size: most rays keep one.
+    assert len(cloud) / len(pts) > 0.9 / IRREGULAR_COARSEN ** 2
 
 
 def test_organize_refuses_what_is_not_a_view():

@@ -10,7 +10,9 @@ Each scan of every K-th scene is run as delivered and as each variant of its clo
 - jitter: unorganised, with Gaussian noise of half a pixel across the rays (sigma
   0.5 * z / focal on x and y; another sensor's or renderer's lateral noise);
 - thinned: unorganised, a random half of the points kept;
-- no_colour: organised, without colours (a depth-only sensor).
+- no_colour: organised, without colours (a depth-only sensor);
+- depth_noise: organised, each point moved along its ray by Gaussian noise of sigma
+  0.0015 * z^2 (m; on top of the scan's own, a noisier sensor).
 Prints per variant and split: detected share, handle-type accuracy, grasp-point and
 rotation-centre errors (median, p90, mm), hinge-side accuracy and the median time per scan
 (ms, one process, from the cloud to the parameters). The variants' noise is seeded, so a run
@@ -29,7 +31,7 @@ from toolkit.cloud import PointCloud
 from toolkit.perception.pipeline import DEFAULT_LIBRARY, DoorPipeline, load_pipeline_config
 from toolkit.recognition.library import VFHLibrary
 
-VARIANTS = ("organised", "unorganised", "jitter", "thinned", "no_colour")
+VARIANTS = ("organised", "unorganised", "jitter", "thinned", "no_colour", "depth_noise")
 
 
 def variant(cloud: PointCloud, name: str, rng: np.random.Generator, focal_px: float) -> PointCloud:
@@ -38,6 +40,10 @@ def variant(cloud: PointCloud, name: str, rng: np.random.Generator, focal_px: fl
         return cloud
     if name == "no_colour":
         return PointCloud(cloud.points, None, cloud.pixels, cloud.image_shape, cloud.frame)
+    if name == "depth_noise":
+        z = cloud.points[:, 2:3]
+        scale = 1.0 + rng.normal(0.0, 1.0, z.shape) * 0.0015 * z
+        return PointCloud(cloud.points * scale, cloud.colors, cloud.pixels, cloud.image_shape, cloud.frame)
     order = rng.permutation(len(cloud))
     pts = cloud.points[order]
     cols = None if cloud.colors is None else cloud.colors[order]

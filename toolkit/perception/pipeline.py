@@ -236,6 +236,9 @@ def _jsonable(v):
     return v
 
 
+N_COLOUR_FEATURES = 2  # the trailing columns of combined_features read from colours
+
+
 def combined_features(descriptor: np.ndarray, size_block: np.ndarray, extents: np.ndarray,
                       heights: np.ndarray, uprightness: float | None = None,
                       mount_relief: np.ndarray | None = None) -> np.ndarray:
@@ -393,10 +396,15 @@ class DoorPipeline:
             proba = matcher.predict_proba(obs.descriptor[None])[0]
             score = float(proba.max())
         else:
-            clf = lib.classifier(rc.classifier)
             # A library built before the uprightness and relief cues has the older leading
             # columns only.
-            x = obs.features[None, :lib.features.shape[1]]
+            columns = lib.features.shape[1]
+            if obs.cloud is not None and obs.cloud.colors is None and columns == len(obs.features):
+                # No colours, no colour cue: shares imputed as 0 would read "no mounting in
+                # view" and turn pull bars on plates into levers.
+                columns -= N_COLOUR_FEATURES
+            clf = lib.classifier(rc.classifier, columns)
+            x = obs.features[None, :columns]
             if hasattr(clf, "predict_proba"):
                 proba = clf.predict_proba(x)[0]
                 label, score = str(clf.classes_[int(np.argmax(proba))]), float(proba.max())

@@ -17,30 +17,50 @@ from ..cloud import PointCloud
 from ..errors import InputError
 
 PITCH_WINDOWS = 8  # windows of the image whose nearest-ray spacings set the pitch
-WINDOW_RAYS = 16  # half side of a window, in rough pixels
+WINDOW_RAYS = 32  # side of a window, in rough pixels (image area / ray count, square-rooted)
 GRID_AGREEMENT = 0.8  # nearest spacing / one-ray-per-pixel size above which rays are a grid
-IRREGULAR_COARSEN = 1.2  # pixel size of irregular rays, in one-ray-per-pixel sizes
+IRREGULAR_COARSEN = 1.3  # pixel size of irregular rays, in one-ray-per-pixel sizes
+
+
+def _rays(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
+        raise InputError(f"a range image needs (N >= 2, 3) points, got {p.shape}")
+    return p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+
+
+def _windows(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    """Window index (N,) of each ray on a grid of squares WINDOW_RAYS rough pixels wide,
+    and that width (rad)."""
+    rough = float(np.sqrt(max(np.ptp(a) * np.ptp(b), max(np.ptp(a), np.ptp(b)) ** 2 * 1e-6) / len(a)))
+    side = WINDOW_RAYS * max(rough, 1e-12)
+    col = ((a - a.min()) / side).astype(np.int64)
+    row = ((b - b.min()) / side).astype(np.int64)
+    return row * (int(col.max()) + 1) + col, side
 
 
 def angular_pitch(points: np.ndarray, seed: int = 0) -> float:
     """The rays' angular spacing (rad, on the z = 1 plane) of points (N, 3) with z > 0:
-    the median distance from a ray to its nearest distinct ray, over PITCH_WINDOWS windows
-    of the image (a k-d tree over a whole 300 k-point scan costs more than the rest)."""
-    p = np.asarray(points, dtype=np.float64)
-    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
-    if len(a) < 2:
-        raise InputError("a range image needs at least two distinct rays")
-    span = np.array([np.ptp(a), np.ptp(b)])
-    rough = float(np.sqrt(max(span[0] * span[1], span.max() ** 2 * 1e-6) / len(a)))
+    the median distance from a ray to its nearest distinct ray, in PITCH_WINDOWS windows of
+    the image drawn by their ray counts (a k-d tree over a whole 300 k-point scan would
+    cost more than the rest of the projection)."""
+    a, b = _rays(points)
+    return _nearest_spacing(a, b, _windows(a, b)[0], seed)
+
+
+def _nearest_spacing(a: np.ndarray, b: np.ndarray, win: np.ndarray, seed: int = 0) -> float:
     rng = np.random.default_rng(seed)
     gaps = []
-    half = WINDOW_RAYS * rough
-    for i in rng.choice(len(a), min(PITCH_WINDOWS, len(a)), replace=False):
-        near = np.flatnonzero(np.abs(a - a[i]) < half)
-        near = near[np.abs(b[near] - b[i]) < half]
-        w = np.column_stack([a[near], b[near]])
-        if len(w) < 3:
+    chosen = np.zeros(int(win.max()) + 1, dtype=bool)
+    chosen[win[rng.choice(len(a), min(PITCH_WINDOWS, len(a)), replace=False)]] = True
+    sel = np.flatnonzero(chosen[win])  # one pass over the rays, not one per window
+    sel = sel[np.argsort(win[sel], kind="stable")]
+    bounds = np.flatnonzero(np.r_[True, win[sel][1:] != win[sel][:-1], True])
+    for i0, i1 in zip(bounds[:-1], bounds[1:]):
+        near = sel[i0:i1]
+        if len(near) < 3:
             continue
+        w = np.column_stack([a[near], b[near]])
         d, _ = cKDTree(w).query(w, k=3)
         # Coincident rays (a point saved twice) say nothing about the spacing.
         gaps.append(np.where(d[:, 1] > 0, d[:, 1], d[:, 2]))
@@ -51,22 +71,23 @@ def angular_pitch(points: np.ndarray, seed: int = 0) -> float:
     return float(np.median(gaps))
 
 
-def density_pitch(points: np.ndarray, seed: int = 0) -> float:
+def density_pitch(points: np.ndarray) -> float:
     """The pixel size (rad, on the z = 1 plane) at which the densest parts of the image of
-    points (N, 3), z > 0, hold one ray per pixel: the side of a window over the square root
-    of its ray count, at the 20th percentile over PITCH_WINDOWS windows (windows over holes
-    or the image's border count fewer rays and give larger values)."""
-    p = np.asarray(points, dtype=np.float64)
-    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
-    rough = float(np.sqrt(max(np.ptp(a) * np.ptp(b), 1e-12) / len(a)))
-    half = WINDOW_RAYS * rough
-    rng = np.random.default_rng(seed)
-    est = []
-    for i in rng.choice(len(a), min(2 * PITCH_WINDOWS, len(a)), replace=False):
-        near = np.flatnonzero(np.abs(a - a[i]) < half)
-        n = np.count_nonzero(np.abs(b[near] - b[i]) < half)
-        est.append(2.0 * half / np.sqrt(n))
-    return float(np.percentile(est, 20))
+    points (N, 3), z > 0, hold one ray per pixel: a window's side over the square root of
+    its ray count, at the 20th percentile over the windows weighted by their ray counts
+    (windows over holes or across the image's border count fewer rays and give larger
+    sizes)."""
+    a, b = _rays(points)
+    return _one_ray_size(*_windows(a, b))
+
+
+def _one_ray_size(win: np.ndarray, side: float) -> float:
+    counts = np.bincount(win)
+    counts = counts[counts > 0]
+    sizes = side / np.sqrt(counts)
+    order = np.argsort(sizes)
+    cum = np.cumsum(counts[order])
+    return float(sizes[order][np.searchsorted(cum, 0.2 * cum[-1])])
 
 
 def grid_pitch(points: np.ndarray) -> float:
@@ -74,7 +95,9 @@ def grid_pitch(points: np.ndarray) -> float:
     spacing when the rays lie on a grid (a pinhole scan saved without its structure), else
     (rays jittered by noise added across the rays, or thinned out) IRREGULAR_COARSEN times
     the size holding one ray per pixel, so that most pixels still get a ray."""
-    nearest, dense = angular_pitch(points), density_pitch(points)
+    a, b = _rays(points)
+    win, side = _windows(a, b)
+    nearest, dense = _nearest_spacing(a, b, win), _one_ray_size(win, side)
     if nearest >= GRID_AGREEMENT * dense:
         return nearest
     return IRREGULAR_COARSEN * dense
@@ -85,10 +108,12 @@ def _settle(fa: np.ndarray, fb: np.ndarray, z: np.ndarray, w: int, h: int, passe
     pixel, and for rays that lose their pixel to a nearer one (z, m) a free 4-neighbour on
     the side they lean toward, over `passes` passes. Returns col, row (N,) int64 and
     keep (N,) bool (the rays left without a pixel are dropped)."""
-    col = np.clip(np.floor(fa + 0.5).astype(np.int64), 0, w - 1)
-    row = np.clip(np.floor(fb + 0.5).astype(np.int64), 0, h - 1)
+    col = (fa + 0.5).astype(np.int64)  # fa, fb >= 0: truncation is the floor
+    row = (fb + 0.5).astype(np.int64)
     pix = row * w + col
     keep = _first_per_pixel(pix, z)
+    if keep.all():
+        return col, row, keep
     ra, rb = fa - col, fb - row
     moves = [(np.sign(ra).astype(np.int64), 0), (0, np.sign(rb).astype(np.int64))]
     for k in range(passes):

@@ -177,11 +177,12 @@ class VFHLibrary:
                 self.descriptors, self.labels)
         return self._cache[key]
 
-    def classifier(self, kind: str = "svc"):
-        """The combined-feature classifier fitted on the features (cached; fitted at first
-        use because the .npz stores data, not pickled models); the SVC calibrated (see
-        `calibrated`)."""
-        key = ("combined", kind)
+    def classifier(self, kind: str = "svc", columns: int | None = None):
+        """The combined-feature classifier fitted on the features, or on their leading
+        `columns` only (cached; fitted at first use because the .npz stores data, not
+        pickled models); the SVC calibrated (see `calibrated`)."""
+        columns = self.features.shape[1] if columns is None else int(columns)
+        key = ("combined", kind, columns)
         if key not in self._cache:
             if len(np.unique(self.labels)) < 2:
                 raise InputError("library: the combined classifier needs at least two handle types")
@@ -192,7 +193,7 @@ class VFHLibrary:
             clf = make_classifier(kind, n_samples=max(n_fit, 2))
             if folds:
                 clf = calibrated(clf, self.labels)
-            self._cache[key] = clf.fit(self.features, self.labels)
+            self._cache[key] = clf.fit(self.features[:, :columns], self.labels)
         return self._cache[key]
 
     def summary(self) -> dict[str, int]:
