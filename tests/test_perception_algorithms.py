@@ -435,3 +435,26 @@ def test_hinge_edges_of_a_far_turned_door_with_kinect_quantisation(noise_k, ok):
     # 2 cm is 5 px at the far edge (2.4 m); without the noise-aware test it is ~0.5 m off.
     good = all(a < 1.0 and d < 0.02 for a, d in errors)
     assert good == ok, errors
+
+
+def test_plane_regions_split_a_tilted_leaf_from_its_wall():
+    """A leaf turned 6 degrees out of its wall's plane about its middle (its middle band lies
+    on both planes): each surface comes out as one region, whole."""
+    from toolkit.perception.plane_regions import plane_regions
+    h, w, f = 120, 160, 145.0
+    rows, cols = np.mgrid[0:h, 0:w]
+    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
+    z_wall = np.full((h, w), 1.5)
+    # Leaf: x in [-0.3, 0.3], on the plane z = 1.5 - x tan(6 deg).
+    t = np.tan(np.radians(6.0))
+    z_leaf = 1.5 / (1.0 + xn * t)
+    leaf = np.abs(xn * z_leaf) <= 0.3
+    depth = np.where(leaf, z_leaf, z_wall) + np.random.default_rng(0).normal(0, 0.001, (h, w))
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1)
+    labels = plane_regions(pts, np.ones((h, w), bool), 0.01, min_size=50)
+    leaf_labels = np.unique(labels[leaf], return_counts=True)
+    main = leaf_labels[0][np.argmax(leaf_labels[1])]
+    assert main >= 0
+    assert np.mean(labels[leaf] == main) > 0.95  # the leaf in one region
+    assert np.mean(labels[~leaf] == main) < 0.02  # and the wall not in it
+    assert np.mean(labels[~leaf] >= 0) > 0.9  # the wall a region of its own

@@ -54,6 +54,40 @@ def test_hinge_edges_on_a_synthetic_door():
         assert d < 0.006
 
 
+def flush_door_with_casing(h=480, w=640, f=580.0, z=1.6, half_width=0.42, x0=-0.03, casing=0.07,
+                           proud=0.015, noise=0.002, seed=0):
+    """Depth-only organised scan of a leaf flush with its wall, framed left and right by a
+    casing `casing` wide standing `proud` out (all one colour: no colours given), with
+    Gaussian depth noise. Returns (PointCloud, left edge x, right edge x)."""
+    xn, yn = _rays(h, w, f)
+    x = xn * z
+    ring = (np.abs(x - x0) > half_width) & (np.abs(x - x0) <= half_width + casing)
+    depth = np.where(ring, z - proud, z) + np.random.default_rng(seed).normal(0, noise, (h, w))
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    return (PointCloud(pts, None, pixels=np.arange(h * w), image_shape=(h, w)),
+            x0 - half_width, x0 + half_width)
+
+
+@pytest.mark.parametrize("scene", ["recessed", "flush"])
+def test_hinge_edges_of_a_door_without_colours(scene):
+    """Without colours the leaf is the plane piece between the walls: its edges as with
+    colours (the casing's inner edges for a flush leaf)."""
+    if scene == "recessed":
+        cloud, xl, xr = synthetic_door()
+        cloud = PointCloud(cloud.points, None, pixels=cloud.pixels, image_shape=cloud.image_shape)
+        z = 1.5
+    else:
+        cloud, xl, xr = flush_door_with_casing()
+        z = 1.6
+    door = DoorDetector().detect(cloud)
+    assert door.normal @ np.array([0, 0, -1.0]) > 0.999
+    for edge, x in ((door.left, xl), (door.right, xr)):
+        assert edge is not None and not edge.clipped
+        assert np.degrees(angle_between_lines(edge.direction, [0, -1, 0])) < 1.0
+        d = point_line_distances(np.array([[x, 0.0, z]]), edge.point, edge.direction)[0]
+        assert d < 0.01
+
+
 def test_door_region_joins_the_leaf_parts_a_bar_splits():
     # A bar 6 cm proud across the leaf's whole width cuts its colour region in two.
     from toolkit.perception.handle import HandleExtractor

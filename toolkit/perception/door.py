@@ -10,8 +10,11 @@ Steps, all in the camera optical frame (x right, y down, z forward, metres):
 5. the two vertical edges: per image row the extreme door pixel on each side, a RANSAC
    3-D line through each side's edge points, its direction made parallel to the plane and
    pointing up in the image (-y). The hinge axis is the edge away from the handle.
-Unorganised clouds (.pcd/.ply/.npz without pixel indices) go through a voxel grid and the
-k-d-tree region growing instead, and the edges are taken per 2 cm band of plane height.
+A depth-only organised scan (no colours) takes plane regions instead of colour regions in
+step 1 (`plane_regions`: connected pieces of RANSAC planes, the on-plane test widened with
+the sensor's depth noise); the rest is the same. Unorganised clouds are normally projected
+to a range image first (`range_image`); with that switched off they go through a voxel grid
+and the k-d-tree region growing, and the edges are taken per 2 cm band of plane height.
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from ..errors import DoorkitError
 from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
 from .filters import row_median_filter, voxel_grid
 from .lines import fit_line_3d_ransac
+from .plane_regions import plane_regions
 from .ransac import orient_normal_towards, segment_plane
 from .region_growing import region_growing_rgb, region_growing_rgb_organized
 from .surface import concave_hull, convex_hull_2d, to_plane_coordinates
@@ -101,6 +105,9 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
+PLANE_NOISE_K = 2.0  # depth-only scans: a cell is on a plane within this many sigma of noise
+
+
 class DoorDetector:
     """Finds the door leaf and its vertical edges (see the module docstring).
 
@@ -121,9 +128,9 @@ class DoorDetector:
         not part of the leaf.
     voxel_size: voxel grid leaf (m) used for unorganised clouds.
     min_door_points: fewer door points than this is "no door".
-    join_coplanar: organised scans: colour regions of the door's colour lying in its plane
-        above or below the door's region join it (a push bar across the whole leaf cuts
-        the leaf's colour region in two).
+    join_coplanar: organised scans: colour regions of the door's colour (depth-only scans:
+        plane regions) lying in its plane above or below the door's region join it (a push
+        bar across the whole leaf cuts the leaf's region in two).
     edge_noise_k: when > 0, the leaf-run test admits edge_noise_k times the sensor's depth
         noise (depth_noise with focal_px, baseline, disparity_subpixel) where that exceeds
         edge_plane_threshold.
@@ -165,7 +172,7 @@ class DoorDetector:
     def detect(self, cloud: PointCloud, images=None) -> Door:
         """The Door of `cloud` (camera optical frame). images: optional output of
         cloud.organized_images(). Raises NoDoorError."""
-        if cloud.is_organized and cloud.colors is not None:
+        if cloud.is_organized:
             pts_img, valid, col_img = images if images is not None else cloud.organized_images()
             return self._detect_organized(pts_img, valid, col_img)
         return self._detect_unorganized(cloud)
@@ -180,10 +187,20 @@ class DoorDetector:
 
     def _detect_organized(self, pts_img, valid, col_img) -> Door:
         s = self.stride
-        p_s, v_s, c_s = pts_img[::s, ::s], valid[::s, ::s], col_img[::s, ::s]
-        labels = region_growing_rgb_organized(
-            c_s, v_s, p_s, self.distance_threshold, self.point_color_threshold,
-            self.region_color_threshold, self.min_cluster_size, neighbor_distance_gate=self.neighbor_gate)
+        p_s, v_s = pts_img[::s, ::s], valid[::s, ::s]
+        c_s = None if col_img is None else col_img[::s, ::s]
+        if c_s is None:
+            # The plane test widens with the depth noise: at 2 m a 1 cm band holds only about
+            # 85 % of a flat leaf's cells, and the opening would then shred it.
+            z = np.where(v_s, p_s[..., 2], 1.0)
+            tol = np.maximum(self.plane_threshold, PLANE_NOISE_K * depth_noise(
+                z, self.focal_px, self.baseline, self.disparity_subpixel))
+            labels = plane_regions(p_s, v_s, self.plane_threshold, min_size=self.min_cluster_size,
+                                   max_iterations=self.plane_iterations, tolerance=tol)
+        else:
+            labels = region_growing_rgb_organized(
+                c_s, v_s, p_s, self.distance_threshold, self.point_color_threshold,
+                self.region_color_threshold, self.min_cluster_size, neighbor_distance_gate=self.neighbor_gate)
         if not (labels >= 0).any():
             raise NoDoorError("no door: region growing found no region")
         door_label = self._door_label(labels)
@@ -244,7 +261,8 @@ class DoorDetector:
         colour within region_color_threshold of the door region's, inside the door region's
         column range for at least half their width, touching neither side of the image, and
         in the door's plane (median distance under plane_threshold). labels, pts, colors:
-        the strided grid's region labels (-1 none), points (m) and RGB."""
+        the strided grid's region labels (-1 none), points (m) and RGB (None: a depth-only
+        scan, whose regions are plane pieces; the colour test is left out)."""
         region = labels == door_label
         ok = labels >= 0
         lab = labels[ok]
@@ -254,9 +272,12 @@ class DoorDetector:
         big[door_label] = False
         if not big.any():
             return region
-        rgb = colors[ok].astype(np.float64)
-        mean = np.stack([np.bincount(lab, rgb[:, k], minlength=n) for k in range(3)], axis=1) / np.maximum(counts, 1)[:, None]
-        near = np.linalg.norm(mean - mean[door_label], axis=1) < self.region_color_threshold
+        if colors is None:
+            near = np.ones(n, dtype=bool)
+        else:
+            rgb = colors[ok].astype(np.float64)
+            mean = np.stack([np.bincount(lab, rgb[:, k], minlength=n) for k in range(3)], axis=1) / np.maximum(counts, 1)[:, None]
+            near = np.linalg.norm(mean - mean[door_label], axis=1) < self.region_color_threshold
         cand = np.flatnonzero(big & near)
         cand = cand[~np.isin(cand, np.concatenate([labels[:, 0], labels[:, -1]]))]
         if len(cand) == 0:
