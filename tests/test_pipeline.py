@@ -598,3 +598,30 @@ def test_scans_without_colours_leave_the_colour_cue_out(fresh_scans):
     width = lib.features.shape[1]
     assert ("combined", "svc", width - N_COLOUR_FEATURES) in lib._cache
     assert ("combined", "svc", width) not in lib._cache
+
+
+def test_a_camera_of_half_the_resolution_gets_scaled_stages(fresh_scans):
+    """Every other row and column of the scans (a 320 x 240 camera): the stages' pixel
+    counts halve (door grid stride 2), and the handle is found in at least 14 of 16 scans,
+    its type right in at least 12, the grasp point within 15 mm on the median."""
+    from toolkit.perception.pipeline import DEFAULT_LIBRARY
+
+    pipe = DoorPipeline(load_pipeline_config(), VFHLibrary.load(DEFAULT_LIBRARY))
+    ok = right = 0
+    gp_err = []
+    for scan in fresh_scans:
+        cloud, gt = scan.cloud(), scan.ground_truth
+        h, w = cloud.image_shape
+        r, c = np.divmod(cloud.pixels, w)
+        k = (r % 2 == 0) & (c % 2 == 0)
+        small = PointCloud(cloud.points[k], cloud.colors[k], (r[k] // 2) * (w // 2) + c[k] // 2, (h // 2, w // 2))
+        assert pipe._stages_for(small.organized_images())[0].stride == 2
+        res = pipe.run(small)
+        if res.status != "ok":
+            continue
+        ok += 1
+        right += res.type == gt["type"]
+        gp_err.append(np.linalg.norm(np.subtract(res.grasp_point, gt["grasp_point"])))
+    assert pipe._stages_for(fresh_scans[0].cloud().organized_images())[0] is pipe.door_detector
+    assert ok >= 14 and right >= 12
+    assert np.median(gp_err) < 0.015

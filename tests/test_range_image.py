@@ -78,3 +78,13 @@ def test_max_side_coarsens_the_grid():
     pts, _ = _grid_scan()
     cloud = organize(PointCloud(pts), max_side=80)
     assert max(cloud.image_shape) <= 80
+
+
+def test_image_pitch_of_an_organised_scan_is_one_over_its_focal():
+    from toolkit.perception.range_image import image_pitch
+    pts, _ = _grid_scan()
+    img = pts.reshape(120, 160, 3)
+    valid = np.random.default_rng(4).random((120, 160)) > 0.3
+    img = np.where(valid[..., None], img, np.nan)
+    assert image_pitch(img, valid) == pytest.approx(1 / 580.0, rel=1e-6)
+    assert np.isnan(image_pitch(img, np.zeros_like(valid)))

@@ -12,7 +12,8 @@ Each scan of every K-th scene is run as delivered and as each variant of its clo
 - thinned: unorganised, a random half of the points kept;
 - no_colour: organised, without colours (a depth-only sensor);
 - depth_noise: organised, each point moved along its ray by Gaussian noise of sigma
-  0.0015 * z^2 (m; on top of the scan's own, a noisier sensor).
+  0.0015 * z^2 (m; on top of the scan's own, a noisier sensor);
+- half_res: organised, every other row and column (a 320 x 240 camera).
 Prints per variant and split: detected share, handle-type accuracy, grasp-point and
 rotation-centre errors (median, p90, mm), hinge-side accuracy and the median time per scan
 (ms, one process, from the cloud to the parameters). The variants' noise is seeded, so a run
@@ -31,7 +32,7 @@ from toolkit.cloud import PointCloud
 from toolkit.perception.pipeline import DEFAULT_LIBRARY, DoorPipeline, load_pipeline_config
 from toolkit.recognition.library import VFHLibrary
 
-VARIANTS = ("organised", "unorganised", "jitter", "thinned", "no_colour", "depth_noise")
+VARIANTS = ("organised", "unorganised", "jitter", "thinned", "no_colour", "depth_noise", "half_res")
 
 
 def variant(cloud: PointCloud, name: str, rng: np.random.Generator, focal_px: float) -> PointCloud:
@@ -44,6 +45,12 @@ def variant(cloud: PointCloud, name: str, rng: np.random.Generator, focal_px: fl
         z = cloud.points[:, 2:3]
         scale = 1.0 + rng.normal(0.0, 1.0, z.shape) * 0.0015 * z
         return PointCloud(cloud.points * scale, cloud.colors, cloud.pixels, cloud.image_shape, cloud.frame)
+    if name == "half_res":
+        h, w = cloud.image_shape
+        r, c = np.divmod(cloud.pixels, w)
+        k = (r % 2 == 0) & (c % 2 == 0)
+        return PointCloud(cloud.points[k], None if cloud.colors is None else cloud.colors[k],
+                          (r[k] // 2) * (w // 2) + c[k] // 2, (h // 2, w // 2), cloud.frame)
     order = rng.permutation(len(cloud))
     pts = cloud.points[order]
     cols = None if cloud.colors is None else cloud.colors[order]

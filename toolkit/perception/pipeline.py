@@ -31,7 +31,7 @@ from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCA
 from .door import Door, DoorDetector, NoDoorError
 from .filters import pass_through
 from .handle import HandleCluster, HandleExtractor, NoHandleError
-from .range_image import organize
+from .range_image import image_pitch, organize
 from .revolution import revolution_axis, widest_height
 from .surface import to_plane_coordinates
 from .vfh import F4, vfh
@@ -236,6 +236,7 @@ def _jsonable(v):
     return v
 
 
+RESOLUTION_TOLERANCE = 1.25  # image focal / sensor focal within this factor: stages as configured
 N_COLOUR_FEATURES = 2  # the trailing columns of combined_features read from colours
 
 
@@ -277,13 +278,46 @@ class DoorPipeline:
         self.config = config or PipelineConfig()
         self.library = library
         c = self.config
-        sensor = c.sensor.model_dump()
-        self.door_detector = DoorDetector(**c.door.model_dump(exclude={"hinge_offset"}), **sensor)
-        self.handle_extractor = HandleExtractor(**c.handle.model_dump(), **sensor)
+        self.door_detector, self.handle_extractor = self._stages(1.0)
+        self._scaled: dict = {}
         self.paper_rule = PaperRule(c.parameters.alpha, {k: v.model_dump() for k, v in c.parameters.offsets.items()})
         self.template_rule = TemplateRule()
         self._by_type: dict = {}
         self._by_type_library = None
+
+    def _stages(self, scale: float) -> tuple[DoorDetector, HandleExtractor]:
+        """The door and handle stages with their pixel-counted parameters scaled for an
+        image of `scale` times the sensor's focal length (metric parameters unchanged)."""
+        c = self.config
+        sensor = c.sensor.model_dump()
+        door, handle = c.door.model_dump(exclude={"hinge_offset"}), c.handle.model_dump()
+        if scale != 1.0:
+            def px(v, low=1):
+                return max(low, int(round(v * scale)))
+            door.update(stride=px(door["stride"]), edge_row_step=px(door["edge_row_step"]),
+                        edge_median_px=px(door["edge_median_px"]), edge_gap_px=px(door["edge_gap_px"], 0),
+                        min_door_points=max(3, int(round(door["min_door_points"] * scale ** 2))))
+            handle.update(normal_step=px(handle["normal_step"]),
+                          min_cluster_size=max(4, int(round(handle["min_cluster_size"] * scale ** 2))))
+        return DoorDetector(**door, **sensor), HandleExtractor(**handle, **sensor)
+
+    def _stages_for(self, images) -> tuple[DoorDetector, HandleExtractor]:
+        """The stages for an organised image (PointCloud.organized_images): those of the
+        config, or scaled (see _stages) when the image's own pixel size says its focal
+        length is off the sensor's by more than RESOLUTION_TOLERANCE (another camera's
+        resolution)."""
+        if images is None:
+            return self.door_detector, self.handle_extractor
+        pitch = image_pitch(images[0], images[1])
+        if not np.isfinite(pitch) or pitch <= 0:
+            return self.door_detector, self.handle_extractor
+        scale = 1.0 / (pitch * self.config.sensor.focal_px)
+        if abs(np.log(scale)) <= np.log(RESOLUTION_TOLERANCE):
+            return self.door_detector, self.handle_extractor
+        key = round(float(np.log2(scale)) * 8) / 8  # images within 9 % share their stages
+        if key not in self._scaled:
+            self._scaled[key] = self._stages(2.0 ** key)
+        return self._scaled[key]
 
     # -- stages ---------------------------------------------------------------------------
     def observe(self, cloud: PointCloud, timing: dict | None = None) -> Observation:
@@ -312,10 +346,11 @@ class DoorPipeline:
                 images = cloud.organized_images()
         if len(cloud) < c.door.min_door_points // 4:
             raise NoDoorError("no door: too few points in the depth range")
+        door_detector, handle_extractor = self._stages_for(images)
         t = _lap(timing, "pass_through", t)
-        door = self.door_detector.detect(cloud, images)
+        door = door_detector.detect(cloud, images)
         t = _lap(timing, "door", t)
-        handle = self.handle_extractor.extract(cloud, door, images)
+        handle = handle_extractor.extract(cloud, door, images)
         t = _lap(timing, "handle", t)
         up = self._up(door)
         cub = handle_frame(handle.points, door.normal, up, None, c.parameters.cuboid,

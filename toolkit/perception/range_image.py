@@ -71,6 +71,20 @@ def _nearest_spacing(a: np.ndarray, b: np.ndarray, win: np.ndarray, seed: int = 
     return float(np.median(gaps))
 
 
+def image_pitch(points: np.ndarray, valid: np.ndarray, row_step: int = 8) -> float:
+    """Angular size (rad) of a pixel of an organised image (H, W, 3) with valid (H, W): the
+    median change of x / z between horizontally adjacent valid pixels, on every row_step-th
+    row; NaN when no two adjacent pixels are valid."""
+    p = points[::row_step].astype(np.float64)
+    v = valid[::row_step]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = p[..., 0] / p[..., 2]
+    both = v[:, 1:] & v[:, :-1]
+    if not both.any():
+        return float("nan")
+    return float(np.median(np.abs(np.diff(a, axis=1)[both])))
+
+
 def density_pitch(points: np.ndarray) -> float:
     """The pixel size (rad, on the z = 1 plane) at which the densest parts of the image of
     points (N, 3), z > 0, hold one ray per pixel: a window's side over the square root of
