@@ -460,11 +460,14 @@ def test_library_save_load_round_trip(tiny_library, tmp_path):
 
 
 def test_pipeline_on_generated_scans(tiny_dataset, tiny_library):
-    """Scans seen by the library (k-NN on itself): detection, type and geometry tolerances
-    (type right on >= 70 % of the detected scans, grasp point within 5 cm and door normal
-    within 5 degrees on the median, hinge direction within 2 degrees)."""
+    """Scans seen by the library (the paper's k-NN on itself; a calibrated SVC on two
+    entries per type means nothing): detection, type and geometry tolerances (type right on
+    >= 70 % of the detected scans, grasp point within 5 cm and door normal within 5 degrees
+    on the median, hinge direction within 2 degrees)."""
     from toolkit.cli.library import iter_dataset_scans
-    pipe = DoorPipeline(load_pipeline_config(), tiny_library)
+    cfg = load_pipeline_config()
+    cfg = cfg.model_copy(update={"recognition": cfg.recognition.model_copy(update={"method": "vfh_nn"})})
+    pipe = DoorPipeline(cfg, tiny_library)
     hits, gp_err, n_err, hinge = [], [], [], []
     for _, scan in iter_dataset_scans(tiny_dataset):
         res = pipe.run(scan.cloud())

@@ -169,12 +169,13 @@ class DoorDetector:
         self.disparity_subpixel = disparity_subpixel
 
     # -- stages -------------------------------------------------------------------------
-    def detect(self, cloud: PointCloud, images=None) -> Door:
+    def detect(self, cloud: PointCloud, images=None, colour: bool = True) -> Door:
         """The Door of `cloud` (camera optical frame). images: optional output of
-        cloud.organized_images(). Raises NoDoorError."""
+        cloud.organized_images(). colour: False finds an organised scan's leaf by its
+        geometry alone (plane regions) even when it has colours. Raises NoDoorError."""
         if cloud.is_organized:
             pts_img, valid, col_img = images if images is not None else cloud.organized_images()
-            return self._detect_organized(pts_img, valid, col_img)
+            return self._detect_organized(pts_img, valid, col_img if colour else None)
         return self._detect_unorganized(cloud)
 
     def _plane(self, pts: np.ndarray) -> np.ndarray:

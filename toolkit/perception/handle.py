@@ -208,7 +208,12 @@ class HandleExtractor:
         # the sensor, so the door's isolated noise pixels are left to the size filter.
         # Plain 8-connected pieces first (cheap), the 3-D gated clustering only inside the
         # bounding box of each piece large enough to matter.
-        pieces, _ = ndimage.label(band, structure=np.ones((3, 3), bool))
+        # Pixels without a return (the sensor's dropout on a dark or glancing grip) bridge
+        # the proud pixels either side of them: the pieces are labelled through the empty
+        # pixels next to the band, and sized and kept by their band pixels only.
+        eight = np.ones((3, 3), bool)
+        pieces, _ = ndimage.label(band | (ndimage.binary_dilation(band, eight) & ~valid), structure=eight)
+        pieces[~band] = 0
         sizes = np.bincount(pieces.ravel())
         sizes[0] = 0
         # Renumber the large pieces 1..k (the rest 0) so find_objects lists only those.

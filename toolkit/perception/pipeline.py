@@ -350,7 +350,15 @@ class DoorPipeline:
         t = _lap(timing, "pass_through", t)
         door = door_detector.detect(cloud, images)
         t = _lap(timing, "door", t)
-        handle = handle_extractor.extract(cloud, door, images)
+        try:
+            handle = handle_extractor.extract(cloud, door, images)
+        except NoHandleError:
+            if images is None or images[2] is None:
+                raise
+            # The colour region can be the wall or the floor (a leaf the colour of its
+            # wall, a floor much larger than the leaf): the leaf by its geometry instead.
+            door = door_detector.detect(cloud, images, colour=False)
+            handle = handle_extractor.extract(cloud, door, images)
         t = _lap(timing, "handle", t)
         up = self._up(door)
         cub = handle_frame(handle.points, door.normal, up, None, c.parameters.cuboid,
