@@ -5,6 +5,9 @@ holds one point per ray of a pinhole sensor at the origin of its frame. Projecti
 back, u = x / (z * pitch), v = y / (z * pitch), onto a grid whose pitch is the rays' own
 angular spacing restores the pixel neighbourhoods that the organised stages work on. Where
 two points fall in one pixel, the nearer one is kept (what the sensor would have seen).
+Rays off a grid (noise added across them, a thinned cloud) have no spacing of their own:
+their pixel is IRREGULAR_COARSEN times the size that holds one ray per pixel, and a ray that
+loses its pixel moves to a free neighbour it leans toward (grid_pitch, _settle).
 
 Frame: the camera optical frame (x right, y down, z forward), the sensor at the origin.
 """
