@@ -628,3 +628,44 @@ def test_a_camera_of_half_the_resolution_gets_scaled_stages(fresh_scans):
     assert pipe._stages_for(fresh_scans[0].cloud().organized_images())[0] is pipe.door_detector
     assert ok >= 14 and right >= 12
     assert np.median(gp_err) < 0.015
+
+
+def test_handle_outside_wrong_edges_outbids_a_deeper_crumb():
+    """No candidate inside the edges (an edge drawn through the handle's plate): the
+    deepest candidate is taken, unless the largest dwarfs it (FALLBACK_DOMINANCE)."""
+    from toolkit.perception.handle import FALLBACK_DOMINANCE, HandleExtractor
+
+    class Door:  # plane z = 1.5 facing the sensor, every point in the outline, none inside
+        normal = np.array([0.0, 0.0, -1.0])
+        plane = np.array([0.0, 0.0, -1.0, 1.5])
+
+        def heights(self, p):
+            return 1.5 - np.asarray(p)[:, 2]
+
+        def within_outline(self, p):
+            return np.ones(len(p), bool)
+
+        def inside(self, p, margin=0.0):
+            return np.zeros(len(p), bool)
+
+    h, w = 60, 80
+    rows, cols = np.mgrid[0:h, 0:w]
+    pts = np.stack([cols * 0.003, rows * 0.003, np.full((h, w), 1.5)], axis=-1)
+    height = np.zeros((h, w))
+    bar = (rows >= 20) & (rows < 24) & (cols >= 10) & (cols < 60)  # 200 px, shallow: 4.5-5 cm
+    height[bar] = np.where(cols[bar] % 2 == 0, 0.045, 0.05)
+    peg = (rows >= 40) & (rows < 45) & (cols >= 30) & (cols < 35)  # 25 px, deep: 1-7 cm
+    height[peg] = np.linspace(0.01, 0.07, 25)
+    pts[..., 2] -= height
+    valid = np.ones((h, w), bool)
+    clusters = [np.nonzero(bar), np.nonzero(peg)]
+    he = HandleExtractor()
+    assert len(clusters[0][0]) >= FALLBACK_DOMINANCE * len(clusters[1][0])
+    rr, cc = he._select(clusters, pts, Door(), height, valid)
+    assert len(rr) == 200  # the bar, though the peg has more depth to it
+    small_bar = (rows >= 20) & (rows < 22) & (cols >= 10) & (cols < 50)  # 80 px: not dwarfing
+    height2 = np.where(bar & ~small_bar, 0.0, height)
+    pts2 = pts.copy()
+    pts2[..., 2] = 1.5 - height2
+    rr, cc = he._select([np.nonzero(small_bar), np.nonzero(peg)], pts2, Door(), height2, valid)
+    assert len(rr) == 25  # the deeper one

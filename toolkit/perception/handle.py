@@ -30,6 +30,7 @@ from .normals import estimate_normals, organized_normals
 # Pieces of fewer pixels are taken whole: splitting them by depth (the gated clustering)
 # costs more than it can change on a few hundred points.
 SMALL_PIECE = 300
+FALLBACK_DOMINANCE = 8  # outside the edges, the largest candidate outbids a deeper one 8 times smaller
 
 
 def _grow8(mask: np.ndarray) -> np.ndarray:
@@ -290,7 +291,7 @@ class HandleExtractor:
         height, valid: the window's heights above the door (m) and finite-pixel mask, for
         the raised-border test (the costliest, so the last)."""
         clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
-        fallback = None
+        fallback = largest = None
         for rr, cc in clusters:
             if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
                 continue
@@ -310,12 +311,20 @@ class HandleExtractor:
             # that fails only this test is kept as a fallback.
             if door.inside(centre, self.edge_margin)[0]:
                 return rr, cc
+            if largest is None:
+                largest = (rr, cc)  # clusters come largest first
             # Among those, prefer what has depth to it: a handle spans from its mounting to
             # its grip, a casing strip is a flat plateau.
             spread = float(np.percentile(hh, 95) - np.percentile(hh, 5))
             if fallback is None or spread > fallback[0]:
                 fallback = (spread, (rr, cc))
-        return None if fallback is None else fallback[1]
+        if fallback is None:
+            return None
+        # Unless the deepest is a crumb beside a far larger candidate (a grip seen from the
+        # front is shallow; an edge through its long plate put both outside).
+        if len(largest[0]) >= FALLBACK_DOMINANCE * len(fallback[1][0]):
+            return largest
+        return fallback[1]
 
     def extract(self, cloud: PointCloud, door: Door, images=None) -> HandleCluster:
         """The handle cluster. images: cloud.organized_images() for organised clouds.
