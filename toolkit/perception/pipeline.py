@@ -352,12 +352,15 @@ class DoorPipeline:
         t = _lap(timing, "door", t)
         try:
             handle = handle_extractor.extract(cloud, door, images)
-        except NoHandleError:
+        except NoHandleError as missed:
             if images is None or images[2] is None:
                 raise
             # The colour region can be the wall or the floor (a leaf the colour of its
             # wall, a floor much larger than the leaf): the leaf by its geometry instead.
-            door = door_detector.detect(cloud, images, colour=False)
+            try:
+                door = door_detector.detect(cloud, images, colour=False)
+            except NoDoorError:
+                raise missed from None
             handle = handle_extractor.extract(cloud, door, images)
         t = _lap(timing, "handle", t)
         up = self._up(door)
