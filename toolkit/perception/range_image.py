@@ -74,7 +74,7 @@ def _nearest_spacing(a: np.ndarray, b: np.ndarray, win: np.ndarray, seed: int = 
     return float(np.median(gaps))
 
 
-def image_pitch(points: np.ndarray, valid: np.ndarray, row_step: int = 8) -> float:
+def image_pitch(points: np.ndarray, valid: np.ndarray, row_step: int = 40) -> float:
     """Angular size (rad) of a pixel of an organised image (H, W, 3) with valid (H, W): the
     median change of x / z between horizontally adjacent valid pixels, on every row_step-th
     row; NaN when no two adjacent pixels are valid."""
