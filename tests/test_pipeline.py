@@ -196,6 +196,17 @@ def test_push_bar_hinge_ignores_a_housing_cut_by_the_door_edge():
     assert hs.push_bar_hinge(door, up, cub, cluster, near[keep], heights[keep], border) == "right"
 
 
+def test_push_bar_hinge_on_points_too_sparse_to_bin_is_undecided():
+    # 30 points 1 cm apart along the bar: no 5 mm bin holds enough for its percentiles.
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, _, _ = _push_bar_scene(True)
+    cub = handle_frame(cluster, door.normal, up)
+    c = cluster.mean(axis=0)
+    near = c + np.outer(np.arange(-15, 15) * 0.01, [1.0, 0.0, 0.0])
+    assert hs.push_bar_hinge(door, up, cub, cluster, near, np.full(len(near), 0.04)) is None
+
+
 def test_push_bar_hinge_without_housings_is_undecided():
     from toolkit.recognition import hinge_side as hs
     from toolkit.recognition.parameters import handle_frame

@@ -222,6 +222,8 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     occupied = np.isfinite(span)
     span, h90 = _median3(span), _median3(h90)
     segments = _runs(occupied, SEGMENT_GAP_BINS)
+    if not segments:
+        return None  # points too sparse along the bar for any bin's percentiles
     ic = int(np.clip((tc - lo) / BIN, 0, nb - 1))
     seg = min(segments, key=lambda g: 0 if g[0] <= ic <= g[1] else min(abs(g[0] - ic), abs(g[1] - ic)))
     inside = np.zeros(nb, bool)
