@@ -75,3 +75,26 @@ def test_missing_library_is_one_line(capsys, tmp_path):
     assert main(["recognize", "x.pcd", "--library", str(tmp_path / "none.npz")]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("doorkit: error:") and "library file not found" in err and "\n" not in err
+
+
+def test_a_stage_failing_on_one_scan_does_not_end_the_run(dataset_and_library, capsys, monkeypatch):
+    """An unexpected exception inside the pipeline on one scan: that scan is status error
+    naming the exception, the next scan still runs, the exit code is 1."""
+    from toolkit.perception.pipeline import DoorPipeline
+    ds, lib = dataset_and_library
+    scene = sorted((ds / "scenes").glob("*.mcap"))[0]
+    real = DoorPipeline.run
+    calls = []
+
+    def flaky(self, cloud):
+        calls.append(1)
+        if len(calls) == 1:
+            raise ValueError("min() arg is an empty sequence")
+        return real(self, cloud)
+
+    monkeypatch.setattr(DoorPipeline, "run", flaky)
+    code = main(["recognize", f"{scene}#0", f"{scene}#0", "--library", str(lib), "--json"])
+    first, second = _records(capsys)
+    assert code == 1
+    assert first["status"] == "error" and first["error"] == "internal error: ValueError: min() arg is an empty sequence"
+    assert second["status"] != "error"

@@ -69,6 +69,8 @@ def recognize_all(specs: list[str], pipeline, stages: list | None = None) -> Ite
                     rec = res.to_json(name, cloud.frame)
                 except DoorkitError as e:
                     res, rec = None, _error_record(name, str(e))
+                except Exception as e:  # a stage's own failure on one scan must not end the run
+                    res, rec = None, _error_record(name, f"internal error: {type(e).__name__}: {e}")
                 if stages is not None:
                     stages.append((name, cloud, stage_observation(pipeline, cloud, res), res or rec))
                 yield rec
