@@ -25,6 +25,7 @@ import argparse
 
 import numpy as np
 
+from evaluation.benchmarks.bench_recognition import _pct
 from evaluation.errors import scan_errors
 from toolkit.cli.library import iter_dataset_scans
 from toolkit.io.dataset import read_manifest
@@ -63,11 +64,6 @@ def variant(cloud: PointCloud, name: str, rng: np.random.Generator, focal_px: fl
     elif name != "unorganised":
         raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}")
     return PointCloud(pts, cols, frame=cloud.frame)
-
-
-def _pct(v, q) -> float:
-    v = np.asarray([x for x in v if np.isfinite(x)], dtype=float)
-    return float(np.percentile(v, q)) if len(v) else float("nan")
 
 
 def run(dataset: str, library: VFHLibrary, split: str, every: int, variants: tuple[str, ...]) -> dict:

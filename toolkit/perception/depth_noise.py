@@ -48,3 +48,10 @@ def depth_noise(z: np.ndarray, focal_px: float = KINECT_FOCAL_PX, baseline: floa
     step = disparity_step(z, focal_px, baseline, subpixel)
     sigma = axial_sigma(z)
     return np.sqrt(sigma * sigma + step * step / 12.0)
+
+
+def noise_threshold(z: np.ndarray, floor: float, k: float, focal_px: float = KINECT_FOCAL_PX,
+                    baseline: float = KINECT_BASELINE, subpixel: int = KINECT_DISPARITY_SUBPIXEL) -> np.ndarray:
+    """A distance test (m) at depth z (m) that widens with the sensor: k times depth_noise
+    there, never below floor."""
+    return np.maximum(floor, k * depth_noise(z, focal_px, baseline, subpixel))

@@ -26,7 +26,7 @@ from scipy import ndimage
 
 from ..cloud import PointCloud
 from ..errors import DoorkitError
-from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
+from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, noise_threshold
 from .filters import row_median_filter, voxel_grid
 from .lines import fit_line_3d_ransac
 from .plane_regions import plane_regions
@@ -194,8 +194,8 @@ class DoorDetector:
             # The plane test widens with the depth noise: at 2 m a 1 cm band holds only about
             # 85 % of a flat leaf's cells, and the opening would then shred it.
             z = np.where(v_s, p_s[..., 2], 1.0)
-            tol = np.maximum(self.plane_threshold, PLANE_NOISE_K * depth_noise(
-                z, self.focal_px, self.baseline, self.disparity_subpixel))
+            tol = noise_threshold(z, self.plane_threshold, PLANE_NOISE_K, self.focal_px, self.baseline,
+                                  self.disparity_subpixel)
             labels = plane_regions(p_s, v_s, self.plane_threshold, min_size=self.min_cluster_size,
                                    max_iterations=self.plane_iterations, tolerance=tol)
         else:
@@ -322,8 +322,8 @@ class DoorDetector:
             # that no median removes: the test widens with the sensor's noise at each pixel.
             z = depth[rows, c0:c1]
             z = np.where(np.isfinite(z), z, 1.0)
-            noise = depth_noise(z, self.focal_px, self.baseline, self.disparity_subpixel)
-            threshold = np.maximum(threshold, self.edge_noise_k * noise)
+            threshold = noise_threshold(z, threshold, self.edge_noise_k, self.focal_px, self.baseline,
+                                        self.disparity_subpixel)
         on = sub_a & (np.abs(smooth) < threshold)
         if self.edge_gap_px > 0:
             on = ndimage.binary_closing(on, structure=np.ones((1, self.edge_gap_px + 1), bool)) & sub_a | on

@@ -21,7 +21,7 @@ from ..cloud import PointCloud
 from ..errors import DoorkitError
 from .clustering import euclidean_cluster_extraction, euclidean_cluster_extraction_organized
 from .cuboid import in_plane_axes
-from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, depth_noise
+from .depth_noise import KINECT_BASELINE, KINECT_DISPARITY_SUBPIXEL, KINECT_FOCAL_PX, noise_threshold
 from .door import Door
 from .filters import statistical_outlier_removal
 from .normals import estimate_normals, organized_normals
@@ -150,8 +150,8 @@ class HandleExtractor:
         """Height (m) a pixel at depth z (m) must exceed to count as proud of the door:
         noise_k times the sensor's depth noise there (depth_noise: axial σ and disparity
         step of focal_px, baseline, disparity_subpixel), at least min_height."""
-        noise = depth_noise(z, self.focal_px, self.baseline, self.disparity_subpixel)
-        return np.maximum(self.min_height, self.noise_k * noise)
+        return noise_threshold(z, self.min_height, self.noise_k, self.focal_px, self.baseline,
+                               self.disparity_subpixel)
 
     def _reaches_out(self, rr, cc, pts_img, shape) -> bool:
         """True for a piece that touches the window's border (the handle is in view: that

@@ -2,9 +2,10 @@
 
 Without colours, the door leaf is told from the wall around it by geometry alone: a leaf set
 into its wall lies on a plane of its own, a flush one is cut off from the wall by its casing
-standing 1-2 cm proud and by the gap around it. Planes are taken in turn by RANSAC (each on
-the points the earlier ones left), the cells on a plane are opened (so that lone noisy cells
-of a casing do not bridge leaf and wall) and split into 4-connected components.
+standing 1-2 cm proud and by the gap around it. Regions are taken in turn, each from the
+cells the earlier ones left: a RANSAC plane, the largest 4-connected piece of its cells
+after an opening (so that lone noisy cells of a casing do not bridge leaf and wall), the
+plane refitted to that piece and the piece taken again.
 
 Frame: any; the images are an organised scan's points (H, W, 3), metres.
 """

@@ -121,18 +121,18 @@ def grid_pitch(points: np.ndarray) -> float:
 
 
 def _settle(fa: np.ndarray, fb: np.ndarray, z: np.ndarray, w: int, h: int, passes: int = 3):
-    """Pixels (col, row) of rays at image coordinates fa, fb (N,) (pixels): the nearest
+    """Pixels of rays at image coordinates fa, fb (N,) (pixels, col and row): the nearest
     pixel, and for rays that lose their pixel to a nearer one (z, m) a free 4-neighbour on
-    the side they lean toward, over `passes` passes. Returns col, row (N,) int64 and
-    keep (N,) bool (the rays left without a pixel are dropped)."""
+    the side they lean toward, over `passes` passes. Returns the pixel index row * w + col
+    (N,) int64 and keep (N,) bool (the rays left without a pixel are dropped)."""
     col = (fa + 0.5).astype(np.int64)  # fa, fb >= 0: truncation is the floor
     row = (fb + 0.5).astype(np.int64)
     pix = row * w + col
     keep = _first_per_pixel(pix, z)
     if keep.all():
-        return col, row, keep
+        return pix, keep
     ra, rb = fa - col, fb - row
-    moves = [(np.sign(ra).astype(np.int64), 0), (0, np.sign(rb).astype(np.int64))]
+    sa, sb = np.sign(ra).astype(np.int64), np.sign(rb).astype(np.int64)
     for k in range(passes):
         lost = np.flatnonzero(~keep)
         if len(lost) == 0:
@@ -142,8 +142,8 @@ def _settle(fa: np.ndarray, fb: np.ndarray, z: np.ndarray, w: int, h: int, passe
         # The axis the ray leans most along first, then the other.
         first_a = np.abs(ra[lost]) >= np.abs(rb[lost])
         use_a = first_a if k % 2 == 0 else ~first_a
-        dc = np.where(use_a, moves[0][0][lost], 0)
-        dr = np.where(use_a, 0, moves[1][1][lost])
+        dc = np.where(use_a, sa[lost], 0)
+        dr = np.where(use_a, 0, sb[lost])
         c2, r2 = col[lost] + dc, row[lost] + dr
         inside = (dc != 0) | (dr != 0)
         inside &= (c2 >= 0) & (c2 < w) & (r2 >= 0) & (r2 < h)
@@ -158,7 +158,7 @@ def _settle(fa: np.ndarray, fb: np.ndarray, z: np.ndarray, w: int, h: int, passe
         pix[cand] = p2
         col[cand], row[cand] = p2 % w, p2 // w
         keep[cand] = True
-    return col, row, keep
+    return pix, keep
 
 
 def _first_per_pixel(pix: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -194,8 +194,7 @@ def organize(cloud: PointCloud, pitch: float | None = None, max_side: int = 2048
     pitch = max(pitch, max(a.max() - a0, b.max() - b0) / (max_side - 1))
     fa, fb = (a - a0) / pitch, (b - b0) / pitch
     w, h = int(fa.max() + 0.5) + 1, int(fb.max() + 0.5) + 1
-    col, row, keep = _settle(fa, fb, p[:, 2], w, h)
-    pix = row * w + col
+    pix, keep = _settle(fa, fb, p[:, 2], w, h)
     if keep.all():
         return PointCloud(points=p, colors=cloud.colors, pixels=pix, image_shape=(h, w), frame=cloud.frame)
     return PointCloud(points=p[keep], colors=None if cloud.colors is None else cloud.colors[keep],
