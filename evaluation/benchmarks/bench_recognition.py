@@ -8,6 +8,7 @@ paper's chi-square k-NN, and 'combined', the classifier on VFH + scale cues), ro
 and grasp-point 3-D errors (median, 90th percentile, mm) of both parameter rules, hinge-axis
 direction error (deg), distance of the true hinge line point at handle height from the
 estimated line (mm; see evaluation.errors), hinge-side accuracy (also by true handle type), the
+default rule's rotation-centre error by true sub-style (median, scans within 5 mm), the
 default recogniser's type errors by true and predicted type, and the per-stage median timing
 (ms) of the default pipeline in this one process; its total runs from pass-through to
 parameters, without the second recogniser that runs only to be compared.
@@ -43,6 +44,7 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
     status = defaultdict(int)
     confusions = defaultdict(int)  # (true, predicted) of the default recogniser's errors
     side_by_type = defaultdict(list)
+    rc_by_substyle = defaultdict(list)  # default rule's rotation-centre errors (m)
     n = 0
     for row, scan in iter_dataset_scans(dataset, (split,)):
         n += 1
@@ -87,13 +89,16 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str) -> dict:
             err[f"gp_{rule}"].append(e[f"err_grasp_point_{rule}"])
         err["side"].append(bool(e["hinge_side_correct"]))
         side_by_type[gt["type"]].append(bool(e["hinge_side_correct"]))
+        if np.isfinite(e["err_rotation_center"]):
+            rc_by_substyle[f'{gt["type"]}/{gt.get("substyle")}'].append(e["err_rotation_center"])
         if np.isfinite(e["err_hinge_direction_deg"]):
             err["hinge_deg"].append(e["err_hinge_direction_deg"])
         # A scan without an estimated axis counts as infinitely far off in the percentiles.
         hm = e["err_hinge_line_distance"]
         err["hinge_mm"].append(1000 * hm if np.isfinite(hm) else np.inf)
     return {"n": n, "acc": acc, "err": err, "timing": timing, "status": dict(status),
-            "confusions": dict(confusions), "side_by_type": dict(side_by_type)}
+            "confusions": dict(confusions), "side_by_type": dict(side_by_type),
+            "rc_by_substyle": dict(rc_by_substyle)}
 
 
 def report(split: str, r: dict) -> None:
@@ -110,6 +115,9 @@ def report(split: str, r: dict) -> None:
     print(f"  hinge line distance at handle height: median {np.median(hm):.1f} mm  p90 {np.percentile(hm, 90):.1f} mm")
     print(f"  hinge side accuracy: {100 * np.mean(e['side']):.2f} %  (by true type: "
           + ", ".join(f"{t} {100 * np.mean(v):.1f}" for t, v in sorted(r["side_by_type"].items())) + ")")
+    print("  rotation centre (default rule) by true sub-style: " + ", ".join(
+        f"{k} median {1000 * np.median(v):.1f} mm, {np.sum(np.asarray(v) <= 0.005)}/{len(v)} within 5 mm"
+        for k, v in sorted(r["rc_by_substyle"].items())))
     worst = sorted(r["confusions"].items(), key=lambda kv: -kv[1])
     print("  type errors (true -> predicted): " + (", ".join(f"{t} -> {p} {k}" for (t, p), k in worst) or "none"))
     print("  median timing (ms): " + "  ".join(f"{k} {np.median(r['timing'][k]):.1f}"
