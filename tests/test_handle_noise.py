@@ -132,3 +132,39 @@ def test_handle_stage_takes_the_correlation_width_of_the_noise_model():
     stage = HandleExtractor(min_cluster_size=20)
     assert outcome(stage, NOISE.with_correlation(None)) == outcome(HandleExtractor(min_cluster_size=20, noise_alpha=None), NOISE)
     assert outcome(stage, NOISE.with_correlation(width)) == outcome(stage, NOISE)
+
+
+def stereo_like_pull(seed: int, proud=0.04, sigma=0.014, width=5, z=2.0, bar_width=0.04):
+    """A leaf 2 m away as in stereo_like_door with an upright pull bar 0.5 m long and `bar_width`
+    (m) wide standing `proud` (m) out of it: at 2.9 σ its pixels cross a 2.5 σ floor only in
+    patches, ringed by the rest of the bar. Returns (cloud, the bar's pixel mask)."""
+    rng = np.random.default_rng(seed)
+    xn, yn = _rays()
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - 0.05) <= 0.4
+    bar = (np.abs(x - 0.25) <= bar_width / 2) & (np.abs(y) <= 0.25)
+    depth = np.where(leaf, z - np.where(bar, proud, 0.0), z + 0.02)
+    depth = depth + sigma * box_correlated_field(rng, (H, W), width)
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90]).reshape(-1, 3).astype(np.uint8)
+    return PointCloud(pts, col, pixels=np.arange(H * W), image_shape=(H, W)), bar
+
+
+def _vertical_extent(found) -> float:
+    return 0.0 if isinstance(found, str) else float(np.ptp(found.points[:, 1]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_grip_crossing_the_noise_floor_in_patches_is_taken_whole(seed):
+    """Hysteresis: seeded above the 2.5 σ floor and grown over the pixels above 1.5 σ, the bar comes
+    out over most of its 0.5 m and nearly all on it; cut at the floor alone (noise_k_weak None) it
+    falls apart into patches, none of which spans 60 % of the bar."""
+    cloud, bar = stereo_like_pull(seed)
+    door = DoorDetector().detect(cloud, noise=NOISE)
+    images = cloud.organized_images()
+    whole = _handle_or_none(HandleExtractor(min_cluster_size=20), cloud, door, images)
+    patches = _handle_or_none(HandleExtractor(min_cluster_size=20, noise_k_weak=None), cloud, door, images)
+    assert not isinstance(whole, str), whole
+    assert bar.reshape(-1)[whole.pixels].mean() > 0.9
+    assert _vertical_extent(whole) > 0.4
+    assert _vertical_extent(patches) < 0.3

@@ -99,6 +99,10 @@ class HandleExtractor:
     noise_k: organised scans: a pixel counts as proud only above noise_k times the scan's
         depth noise σ(z) at its range (the NoiseModel given to extract), and never below
         min_height.
+    noise_k_weak: organised scans: the weak floor of a hysteresis, in σ. A candidate that fails
+        only for its raised border is taken again with the pixels joined to it above this
+        floor (and min_height): where the noise floor stands far above min_height a grip
+        crosses it only in patches, each ringed by the rest of the grip. None: not retried.
     max_vertical_extent, max_horizontal_extent: metres; longer components are casing or
         frame parts, not handles (a push bar spans at most ~0.9 m).
     max_width: metres; a component wider than this across its own length, in the door
@@ -137,12 +141,12 @@ class HandleExtractor:
                 return c
         raise NoHandleError("no handle: no cluster of handle points")
 
-    def noise_floor(self, z: np.ndarray, noise: NoiseModel | None) -> np.ndarray:
+    def noise_floor(self, z: np.ndarray, noise: NoiseModel | None, k: float | None = None) -> np.ndarray:
         """Height (m) a pixel at depth z (m) must exceed to count as proud of the door:
-        noise_k times the scan's depth noise σ(z) there, at least min_height."""
+        k (default noise_k) times the scan's depth noise σ(z) there, at least min_height."""
         if noise is None:
             return np.full(np.shape(z), self.min_height)
-        return noise.threshold(z, self.min_height, self.noise_k)
+        return noise.threshold(z, self.min_height, self.noise_k if k is None else k)
 
     def _reaches_out(self, rr, cc, pts_img, shape) -> bool:
         """True for a piece that touches the window's border (the handle is in view: that
@@ -209,7 +213,9 @@ class HandleExtractor:
             band = valid & (height >= self.min_height) & (height <= self.max_height)
         # The noise floor rises with range: evaluate it only where the fixed floor passed.
         r, c = np.nonzero(band)
-        low = height[r, c] < self.noise_floor(pts_img[r, c, 2], noise)
+        z, hr = pts_img[r, c, 2], height[r, c]
+        low = hr < self.noise_floor(z, noise)
+        regrow = self._regrow(band, valid, r, c, z, hr, low, noise)
         band[r[low], c[low]] = False
         # No morphological opening: at 2 m a lever's grip is only ~5 px tall and holed by
         # the sensor, so the door's isolated noise pixels are left to the size filter.
@@ -241,7 +247,7 @@ class HandleExtractor:
         above = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
         # The noise test is put to the candidates lazily, in _select's order: the first that
         # passes every test is the handle, and those after it need not be measured.
-        found = self._select(clusters, pts_img, door, height, valid, keep=above)
+        found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow)
         if found is None:
             clusters = [rc for rc in clusters if above(rc)]
             if not clusters:
@@ -253,10 +259,34 @@ class HandleExtractor:
             for rr, cc in clusters:
                 if self._reaches_out(rr, cc, pts_img, (h, w)):
                     cut += self._trim_to_leaf(rr, cc, pts_img, height, door)
-            found = self._select(cut, pts_img, door, height, valid, keep=above)
+            found = self._select(cut, pts_img, door, height, valid, keep=above, regrow=regrow)
         if found is None:
             raise NoHandleError("no handle: no cluster of handle points")
         return found
+
+    def _regrow(self, band, valid, r, c, z, hr, low, noise: NoiseModel | None):
+        """regrow((rows, cols)) -> (rows, cols) | None: the cluster with every pixel joined to it
+        (8-connected, through pixels without a return as the pieces are) above the weak floor;
+        None when that adds nothing. None instead of the function when the weak floor is no
+        lower than the noise floor anywhere (no noise model, or its floor is min_height)."""
+        if self.noise_k_weak is None or noise is None or not low.any():
+            return None
+        weak = hr < self.noise_floor(z, noise, self.noise_k_weak)
+        if np.array_equal(weak, low):
+            return None
+        above = band.copy()
+        above[r[weak], c[weak]] = False
+        pieces, _ = ndimage.label(above | (_grow8(above) & ~valid), structure=np.ones((3, 3), bool))
+        pieces[~above] = 0
+
+        def regrow(rc):
+            labs = np.unique(pieces[rc])
+            labs = labs[labs > 0]
+            if len(labs) == 0:
+                return None
+            rr, cc = np.nonzero(np.isin(pieces, labs))
+            return (rr, cc) if len(rr) > len(rc[0]) else None
+        return regrow
 
     def _noise_bound(self, pts_img, valid, noise: NoiseModel | None) -> float | None:
         """The excess (σ·pixels) a component must reach to stand out of the window's correlated
@@ -314,35 +344,50 @@ class HandleExtractor:
         lo, hi = np.percentile((p - p.mean(axis=0)) @ across, [1, 99])
         return float(hi - lo)
 
+    def _judge(self, rr, cc, pts_img, door: Door, height, valid, keep) -> str | None:
+        """Whether a cluster can be the handle: None (not), "border" (it fails the raised-border
+        test alone), "inside" (it passes every test) or "outside" (every one but the centre's
+        lying inside the leaf's edges)."""
+        if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
+            return None
+        p = pts_img[rr, cc].astype(np.float64)
+        if np.percentile(door.heights(p), 95) < self.min_peak_height:
+            return None
+        centre = p.mean(axis=0, keepdims=True)
+        if not door.within_outline(centre)[0]:
+            return None
+        if self._width(p, door) > self.max_width:
+            return None
+        if keep is not None and not keep((rr, cc)):
+            return None
+        if height is not None and self.raised_border(rr, cc, height, valid) > self.max_raised_border:
+            return "border"
+        # The casing stands proud too, but just outside the leaf's edges; a handle's
+        # centre is a few centimetres inside them. Edges can be wrong, so a component
+        # that fails only this test is kept as a fallback.
+        return "inside" if door.inside(centre, self.edge_margin)[0] else "outside"
+
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
-                keep=None) -> tuple[np.ndarray, np.ndarray] | None:
+                keep=None, regrow=None) -> tuple[np.ndarray, np.ndarray] | None:
         """The handle among candidate clusters ((rows, cols) in the window), or None.
         height, valid: the window's heights above the door (m) and finite-pixel mask, for
         the raised-border test (the costliest, so the last). keep: an optional further
-        test keep((rows, cols)) -> bool (the noise test), asked before the raised border."""
+        test keep((rows, cols)) -> bool (the noise test), asked before the raised border.
+        regrow: _regrow's function, for the clusters failing the raised border alone."""
         clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
         fallback = largest = None
         for rr, cc in clusters:
-            if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
+            verdict = self._judge(rr, cc, pts_img, door, height, valid, keep)
+            if verdict == "border" and regrow is not None:
+                grown = regrow((rr, cc))
+                if grown is not None:
+                    rr, cc = grown
+                    verdict = self._judge(rr, cc, pts_img, door, height, valid, keep)
+            if verdict is None or verdict == "border":
                 continue
-            p = pts_img[rr, cc].astype(np.float64)
-            hh = door.heights(p)
-            if np.percentile(hh, 95) < self.min_peak_height:
-                continue
-            centre = p.mean(axis=0, keepdims=True)
-            if not door.within_outline(centre)[0]:
-                continue
-            if self._width(p, door) > self.max_width:
-                continue
-            if keep is not None and not keep((rr, cc)):
-                continue
-            if height is not None and self.raised_border(rr, cc, height, valid) > self.max_raised_border:
-                continue
-            # The casing stands proud too, but just outside the leaf's edges; a handle's
-            # centre is a few centimetres inside them. Edges can be wrong, so a component
-            # that fails only this test is kept as a fallback.
-            if door.inside(centre, self.edge_margin)[0]:
+            if verdict == "inside":
                 return rr, cc
+            hh = door.heights(pts_img[rr, cc].astype(np.float64))
             if largest is None:
                 largest = (rr, cc)  # clusters come largest first
             # Among those, prefer what has depth to it: a handle spans from its mounting to
