@@ -20,6 +20,7 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import best_match
 
 from toolkit.config import package_file
+from toolkit.recognition.fields import DIRECTION_FIELDS, POINT_FIELDS
 from toolkit.recognition.records import CAMERA_FRAME, Recognition, ScanInput
 
 __all__ = ["CAMERA_FRAME", "POINT_KEYS", "SCHEMA_FILE", "Recognition", "ScanInput", "parse_record",
@@ -27,8 +28,7 @@ __all__ = ["CAMERA_FRAME", "POINT_KEYS", "SCHEMA_FILE", "Recognition", "ScanInpu
 
 SCHEMA_FILE = package_file("recognition.schema.json")
 # Keys of a record that are (3,) points or directions, in the record's frame.
-POINT_KEYS = ("rotation_center", "grasp_point", "door_axis_point", "door_axis_direction", "door_plane_point",
-              "door_plane_normal")
+POINT_KEYS = POINT_FIELDS + DIRECTION_FIELDS
 
 
 @functools.lru_cache(maxsize=1)

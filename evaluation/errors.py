@@ -9,6 +9,10 @@ Definitions (columns of evaluation.schema.ERROR_COLUMNS and AXIS_ERROR_COLUMNS):
   err_rotation_center_axis_perp,         the predicted rotation centre's distance (m) from the true
   err_rotation_center_axis_along         spindle axis (what sets the turning arc) and its offset (m,
                                          absolute) along it from the true rotation centre;
+  err_spindle_axis_deg                   angle between the predicted and the true spindle axis (deg,
+                                         in [0, 90]: the line's; its sign follows the hinge side,
+                                         scored by hinge_side_correct); with the perpendicular
+                                         distance it places the predicted turning axis;
   err_length                             |predicted - true| handle length (m);
   err_hinge_direction_deg                angle between the estimated and the true hinge axis (deg,
                                          in [0, 90]: a line has no sign);
@@ -220,6 +224,8 @@ def errors_table(ground_truths: list, recognitions: list) -> dict[str, Any]:
             else (NAN, NAN) for ok, g, r in zip(scored, gts, recognitions)]
     out["err_rotation_center_axis_perp"] = np.array([a[0] for a in axis], dtype=np.float64).reshape(n)
     out["err_rotation_center_axis_along"] = np.array([a[1] for a in axis], dtype=np.float64).reshape(n)
+    out["err_spindle_axis_deg"] = np.where(scored, direction_errors_deg(truth("spindle_axis"), est("spindle_axis")),
+                                           np.nan)
     sides = []
     for ok, g, r in zip(scored, gts, recognitions):
         side = _get(r, "hinge_side") if ok else None

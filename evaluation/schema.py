@@ -37,11 +37,13 @@ ERROR_COLUMNS: dict[str, str] = {
     "err_rotation_center_template": "m",
     "err_grasp_point_template": "m",
 }
-# The rotation centre's error split along the true spindle axis: optional (results written before
-# generator 0.4.0's rotation centre have no such columns).
+# The rotation centre's error split along the true spindle axis, and the angle of the predicted
+# spindle axis from the true one: optional (results written before generator 0.4.0's rotation
+# centre, or before recognitions gave a spindle axis, have no such columns).
 AXIS_ERROR_COLUMNS: dict[str, str] = {
     "err_rotation_center_axis_perp": "m",
     "err_rotation_center_axis_along": "m",
+    "err_spindle_axis_deg": "deg",
 }
 # The headline parameters (the default rule); the *_paper / *_template variants are alternatives.
 PRIMARY_ERRORS: tuple[str, ...] = ("err_rotation_center", "err_grasp_point", "err_length",

@@ -198,8 +198,8 @@ def test_recognize_rrd(evaluated, dataset, tmp_path, capsys):
     assert len(lines) == 1
     rec = json.loads(lines[0])
     assert rec["status"] == "ok" and set(rec) == {
-        "scan", "frame", "type", "rotation_center", "grasp_point", "finger_points", "length", "hinge_side",
-        "door_axis_point", "door_axis_direction", "door_plane_point", "door_plane_normal", "status", "error",
-        "score", "noise_model", "timing_ms", "rules", "missing"}
+        "scan", "frame", "type", "rotation_center", "spindle_axis", "grasp_point", "finger_points", "length",
+        "hinge_side", "door_axis_point", "door_axis_direction", "door_plane_point", "door_plane_normal", "status",
+        "error", "score", "noise_model", "timing_ms", "rules", "missing"}
     assert record_problem(rec) is None and set(rec["rules"]) <= {"paper", "template"}
     assert set(_verify_rrd(rrd)) >= {"Points3D", "Boxes3D", "BarChart", "LineStrips3D", "TextDocument"}

@@ -11,9 +11,9 @@ from generators.config import load_config
 from generators.dataset.generate import generate_dataset
 from toolkit.cli.main import main
 
-KEYS = {"scan", "frame", "type", "rotation_center", "grasp_point", "finger_points", "length", "hinge_side",
-        "door_axis_point", "door_axis_direction", "door_plane_point", "door_plane_normal", "status", "error",
-        "score", "noise_model", "missing", "timing_ms"}
+KEYS = {"scan", "frame", "type", "rotation_center", "spindle_axis", "grasp_point", "finger_points", "length",
+        "hinge_side", "door_axis_point", "door_axis_direction", "door_plane_point", "door_plane_normal", "status",
+        "error", "score", "noise_model", "missing", "timing_ms"}
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ For each results folder (e.g. one run with the code before a change and one afte
 per sensor and overall: the status counts, the type accuracy over all scans (a scan without
 a type counts as wrong) and over the `ok` ones, the median and 90th percentile grasp point
 error (m, ok scans with the right type), the rotation centre's distance from the spindle axis
-(where the results have it), and how often a door axis was reported for a view whose hinge edge
+and the predicted spindle axis's angle from the true one (where the results have them), and how often a door axis was reported for a view whose hinge edge
 the ground truth says is out of view (it should never be). With two or more results folders, each
 later one is compared with the first scan by scan, per sensor (evaluation.paired: McNemar on the
 type, Wilcoxon on the grasp error, scene-bootstrap intervals of the difference).
@@ -41,6 +41,10 @@ def summarise(df: pd.DataFrame) -> str:
         perp = df.loc[ok & right, "err_rotation_center_axis_perp"].dropna().to_numpy()
         if len(perp):
             line += f"  spindle-axis distance median {np.median(perp) * 1000:.1f} mm (n={len(perp)})"
+    if "err_spindle_axis_deg" in df:
+        angle = df.loc[ok & right, "err_spindle_axis_deg"].dropna().to_numpy()
+        if len(angle):
+            line += f" angle median {np.median(angle):.2f} deg"
     if "hinge_out" in df:
         out = df["hinge_out"] & ok
         axis = df["err_hinge_line_distance"].notna()

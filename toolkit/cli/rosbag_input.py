@@ -15,9 +15,8 @@ from contextlib import contextmanager
 from typing import Iterator
 
 from toolkit.errors import InputError
-
-POINT_KEYS = ("rotation_center", "grasp_point", "door_axis_point", "door_plane_point")
-DIRECTION_KEYS = ("door_axis_direction", "door_plane_normal")
+from toolkit.recognition.fields import DIRECTION_FIELDS as DIRECTION_KEYS
+from toolkit.recognition.fields import POINT_FIELDS as POINT_KEYS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

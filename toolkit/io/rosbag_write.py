@@ -4,8 +4,9 @@ Results (`ResultsWriter`, one .mcap file, profile "ros2", CDR messages with thei
 ros2msg definitions, the header's library "doorkit-ros" so the output policy knows it), per
 recognised frame and stamped with the input message's time:
 - /doorkit/markers visualization_msgs/MarkerArray: a DELETEALL, then the handle box (CUBE),
-  rotation centre and grasp point (SPHERE), finger points (SPHERE_LIST), hinge axis (ARROW,
-  1 m either side of its point) and a text label (type, score), those the record has;
+  rotation centre and grasp point (SPHERE), finger points (SPHERE_LIST), spindle axis (ARROW
+  from the rotation centre along it, SPINDLE_LENGTH long), hinge axis (ARROW, 1 m either side
+  of its point) and a text label (type, score), those the record has;
 - /doorkit/grasp geometry_msgs/PoseStamped: the grasp point, oriented by the handle box's
   axes (identity when there is no box), for frames with a grasp point;
 - /doorkit/result std_msgs/String: the JSON record.
@@ -37,8 +38,10 @@ T = rm.TYPES
 POINT_MARKER = 0.02  # m: sphere diameter of the rotation centre and grasp point
 FINGER_MARKER = 0.012  # m
 AXIS_HALF_LENGTH = 1.0  # m: the hinge axis arrow reaches this far either side of its point
+SPINDLE_LENGTH = 0.1  # m: the spindle axis arrow, drawn from the rotation centre
 COLOURS = {"box": (0.2, 0.6, 1.0, 0.5), "rotation_center": (1.0, 0.5, 0.0, 1.0), "grasp_point": (0.1, 0.9, 0.1, 1.0),
-           "finger_points": (0.9, 0.9, 0.1, 1.0), "hinge_axis": (1.0, 0.1, 0.1, 1.0), "label": (1.0, 1.0, 1.0, 1.0)}
+           "finger_points": (0.9, 0.9, 0.1, 1.0), "hinge_axis": (1.0, 0.1, 0.1, 1.0), "spindle_axis": (1.0, 0.0, 1.0, 1.0),
+           "label": (1.0, 1.0, 1.0, 1.0)}
 
 
 class ResultsWriter:
@@ -82,6 +85,10 @@ def result_messages(record: dict, frame: str, stamp_ns: int, box: tuple | None =
     if record.get("finger_points"):
         markers.append(_marker(header, "finger_points", 0, 7, (0, 0, 0), np.eye(3), (FINGER_MARKER,) * 3,
                                "finger_points", points=record["finger_points"]))
+    if record.get("rotation_center") is not None and record.get("spindle_axis") is not None:
+        p, d = np.asarray(record["rotation_center"], float), np.asarray(record["spindle_axis"], float)
+        markers.append(_marker(header, "spindle_axis", 0, 0, (0, 0, 0), np.eye(3), (0.006, 0.012, 0.02),
+                               "spindle_axis", points=[p, p + SPINDLE_LENGTH * d / np.linalg.norm(d)]))
     if record.get("door_axis_point") is not None and record.get("door_axis_direction") is not None:
         p, d = np.asarray(record["door_axis_point"]), np.asarray(record["door_axis_direction"])
         ends = [p - AXIS_HALF_LENGTH * d, p + AXIS_HALF_LENGTH * d]

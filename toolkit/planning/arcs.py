@@ -11,7 +11,8 @@ robot's right r = u × n):
   is counter-clockwise as the robot sees it on a left-hinged door and clockwise on a
   right-hinged one: the unlatching axis is +n for a left hinge and -n for a right hinge, a
   positive angle. A knob turns the same way (its top moves toward the hinge), which is the
-  spindle joint's sign in the generated doors.
+  spindle joint's sign in the generated doors (toolkit.geometry.spindle.handle_turn_axis,
+  which the recognition result's spindle_axis follows too).
 - Door swing, about the hinge axis, radius = grasp point to the hinge axis. Pushing moves
   the leaf away from the robot (-n), pulling toward it (+n). With the hinge on the left,
   push is a positive turn about +u and pull about -u; with the hinge on the right, push is
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.spindle import handle_turn_axis  # noqa: F401 (re-exported for the planner)
 from ..geometry.vectors import unit as _unit
 
 
@@ -62,15 +64,6 @@ def arc_waypoints(center, axis, start_point, angle: float, n: int,
     if orientation_start is not None:
         Rs = Rs @ np.asarray(orientation_start, float)
     return positions, Rs
-
-
-def handle_turn_axis(door_normal, hinge_side: str) -> np.ndarray:
-    """Unit spindle axis along which a positive turn unlatches a lever or knob (see the
-    module docstring): +door_normal for a left hinge, -door_normal for a right one."""
-    n = _unit(door_normal)
-    if hinge_side not in ("left", "right"):
-        raise ValueError(f"hinge_side must be 'left' or 'right', got {hinge_side!r}")
-    return n if hinge_side == "left" else -n
 
 
 def door_open_axis(up, hinge_side: str, opening: str) -> np.ndarray:

@@ -21,6 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..geometry.vectors import unit as _unit
+from ..recognition.fields import DIRECTION_FIELDS, POINT_FIELDS
 
 # m, camera to the door plane for the second look: both edges of a 1.1 m leaf in the
 # Kinect's 57 deg field of view, the handle well beyond its 0.8 m minimum range.
@@ -36,8 +37,7 @@ HINGE_TILT_MAX = math.radians(3.0)
 HINGE_DISTANCE = {"push_bar": (0.30, 0.62)}
 HINGE_DISTANCE_HANDLE = (0.55, 1.15)
 _HINGE_KEYS = ("door_axis_point", "door_axis_direction", "hinge_side")
-_POINT_KEYS = ("rotation_center", "grasp_point", "door_plane_point", "door_axis_point")
-_DIRECTION_KEYS = ("door_plane_normal", "door_axis_direction")
+_POINT_KEYS, _DIRECTION_KEYS = POINT_FIELDS, DIRECTION_FIELDS
 
 
 def usable(record: Mapping[str, Any] | None) -> bool:

@@ -22,6 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from toolkit.errors import InputError
+from toolkit.geometry.spindle import handle_turn_axis
 from toolkit.geometry.vectors import unit as _unit
 from toolkit.priors import HANDLE_TYPES
 
@@ -157,7 +158,8 @@ class DoorPercept:
         Derived: hinge_side (hinge edge left or right of the grasp point as the robot
         sees it), grip_radius (per-type default), grip_axis (from the finger points when
         there are some, else the type's rule), rotation_center (a knob's is its centre) and
-        spindle_axis (along the door normal, signed by hinge side; see `arcs`).
+        spindle_axis (along the door normal unless given, and signed by the hinge side either
+        way; see `arcs`).
         """
         up = _unit(np.asarray(up, float))
         n = self.door_plane_normal
@@ -180,9 +182,12 @@ class DoorPercept:
         if grip is None:
             grip = _grip_axis(self.type, self.finger_points, self.grasp_point, centre, n, up, right)
         spindle = self.spindle_axis
-        if spindle is None and self.type in REVOLUTE_TYPES:
-            # Along the door normal; see arcs.handle_turn_axis for why the sign follows the hinge.
-            spindle = n.copy() if side == "left" else -n
+        if self.type in REVOLUTE_TYPES:
+            # Along the door normal unless perception measured it; the sign follows the hinge
+            # side decided here (arcs.handle_turn_axis), which may differ from the one a record
+            # was signed with (no side given, or a hinge taken from another look).
+            turn = handle_turn_axis(n, side)
+            spindle = turn if spindle is None else (spindle if spindle @ turn >= 0 else -spindle)
         return replace(self, door_plane_normal=n, door_axis_direction=axis, hinge_side=side,
                        grip_radius=float(radius), rotation_center=centre, grip_axis=_unit(grip),
                        spindle_axis=spindle)

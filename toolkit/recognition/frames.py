@@ -16,10 +16,11 @@ import numpy as np
 from ..cloud import PointCloud
 from ..errors import InputError
 from ..geometry.viewpoint import check_viewpoint, directions_from_sensor, from_sensor, is_identity, to_sensor
+from .fields import DIRECTION_FIELDS, POINT_FIELDS
 
 SENSOR_FRAME = "camera_optical"
-POINT_KEYS = ("rotation_center", "grasp_point", "finger_points", "door_axis_point", "door_plane_point")
-DIRECTION_KEYS = ("door_axis_direction", "door_plane_normal")
+POINT_KEYS = POINT_FIELDS + ("finger_points",)
+DIRECTION_KEYS = DIRECTION_FIELDS
 ReportIn = Literal["cloud", "sensor"]
 
 
@@ -47,7 +48,8 @@ def to_sensor_frame(cloud: PointCloud, viewpoint: np.ndarray) -> PointCloud:
 
 def result_in_frame(res, viewpoint: np.ndarray):
     """A copy of a Recognition (its points and directions in the optical frame) with them in
-    the frame the viewpoint is given in; None values stay None."""
+    the frame the viewpoint is given in (points by the whole pose, directions such as the
+    spindle axis by its rotation only); None values stay None."""
     out = dataclasses.replace(res)
     for key in POINT_KEYS + DIRECTION_KEYS:
         v = getattr(res, key)

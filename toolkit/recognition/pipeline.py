@@ -8,7 +8,8 @@ keys of STAGES):
   handle        points 1-15 cm proud inside the outline -> SOR -> clusters -> normals
   features      handle cuboid, VFH (and the combined features)
   recognition   the configured recogniser: 'vfh_nn' (chi-square k-NN, the paper) or 'combined'
-  parameters    hinge side, paper's cuboid rule and template rule, finger points, hinge axis
+  parameters    hinge side, paper's cuboid rule and template rule, spindle axis, finger points,
+                hinge axis
 
 The wiring holds what is between stages: the colour-to-geometry fallbacks of the door and
 handle stages, the door and handle stages scaled to the image's resolution, and the gate that
@@ -33,7 +34,7 @@ from .corrections import knob_widest_offset
 from .feature_schema import FEATURE_SCHEMA, N_COLOUR_FEATURES, combined_features
 from .library import VFHLibrary
 from .matcher import UNKNOWN
-from .parameters import handle_frame, to_template
+from .parameters import FIXED_TYPES, handle_frame, to_template
 from .records import Observation, Recognition
 from .stages import Classification, Hinge, build_stages
 from .stages.resolution import RESOLUTION_TOLERANCE
@@ -212,6 +213,11 @@ class DoorPipeline:
         res.rules = {k: {"rotation_center": None if r.rotation_center is None else r.rotation_center.tolist(),
                          "grasp_point": r.grasp_point.tolist()} for k, r in p.rules.items()}
         res.rotation_center = None if chosen.rotation_center is None else chosen.rotation_center.tolist()
+        if p.spindle_axis is not None:
+            res.spindle_axis = p.spindle_axis.tolist()
+        else:
+            res.missing.append(f"spindle_axis: a {label.replace('_', ' ')} has no spindle" if label in FIXED_TYPES
+                               else "spindle_axis: no rotation centre")
         res.grasp_point = chosen.grasp_point.tolist()
         res.length = float(chosen.length)
         res.finger_points = p.finger_points.tolist()

@@ -58,7 +58,12 @@ class Recognition:
     status: ok | no_door | no_handle | unknown_handle | error. type: lever | knob | pull_handle |
     push_bar (status ok), "unknown" or None otherwise. score: confidence 0-1 or None.
     Points (3,) in `frame`, metres: rotation_center, grasp_point, door_axis_point,
-    door_plane_point; directions (3,): door_axis_direction, door_plane_normal; finger_points (k, 3).
+    door_plane_point; directions (3,): spindle_axis, door_axis_direction, door_plane_normal;
+    finger_points (k, 3). spindle_axis (lever, knob): unit, the turning axis is the line through
+    rotation_center along it (along door_plane_normal, the spindle standing square to the leaf),
+    signed so that a positive right-hand turn about it unlatches (geometry.spindle: +normal for
+    a left hinge, -normal for a right one; the normal's own sign, toward the sensor, when
+    hinge_side is None); None for pull handles and push bars, with the reason in `missing`.
     length: handle length (m). hinge_side: left | right. error: the reason for status error.
     noise_model: NoiseModel.to_dict() of the noise the thresholds used ({source, sigma_1_5m (m),
     ...}) or None. timing_ms: {stage: ms, "total": ms}; when it has no total an evaluation
@@ -72,6 +77,7 @@ class Recognition:
     type: str | None = None
     score: float | None = None
     rotation_center: Any = None
+    spindle_axis: Any = None
     grasp_point: Any = None
     finger_points: Any = None
     length: float | None = None
@@ -90,7 +96,7 @@ class Recognition:
     def to_json(self, scan: str, frame: str | None = None) -> dict:
         """The CLI's JSON record (fixed key set, timings rounded to the microsecond); frame: the
         frame to state (default self.frame)."""
-        keys = ("type", "rotation_center", "grasp_point", "finger_points", "length", "hinge_side",
+        keys = ("type", "rotation_center", "spindle_axis", "grasp_point", "finger_points", "length", "hinge_side",
                 "door_axis_point", "door_axis_direction", "door_plane_point", "door_plane_normal")
         out = {"scan": scan, "frame": self.frame if frame is None else frame}
         out.update({k: _jsonable(getattr(self, k)) for k in keys})

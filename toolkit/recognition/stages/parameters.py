@@ -1,5 +1,5 @@
 """The parameters stage: the opening parameters of a recognised handle (rotation centre,
-grasp point, length, finger points, hinge axis) by the paper's cuboid rule and by template
+spindle axis, grasp point, length, finger points, hinge axis) by the paper's cuboid rule and by template
 transfer from the nearest library entries of its type, with the knob and push-bar
 corrections (recognition.corrections)."""
 from __future__ import annotations
@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...geometry.grasp_way import finger_points
+from ...geometry.spindle import handle_turn_axis
 from ..config import ParameterStageConfig
 from ..corrections import knob_on_axis, push_bar_centre
 from ..library import VFHLibrary
@@ -24,13 +25,16 @@ class OpeningParameters:
     template only with library entries of the type); chosen: the configured rule's (the
     paper's when the template has none); finger_points: (3, 3) of the chosen rule;
     door_axis_point, door_axis_direction: (3,) the hinge axis at the grasp point's height,
-    None without a hinge edge."""
+    None without a hinge edge; spindle_axis: (3,) unit, the turning axis's direction through
+    the chosen rotation centre (records.Recognition.spindle_axis), None without a rotation
+    centre (pull handles, push bars)."""
 
     rules: dict[str, HandleParameters]
     chosen: HandleParameters
     finger_points: np.ndarray
     door_axis_point: np.ndarray | None
     door_axis_direction: np.ndarray | None
+    spindle_axis: np.ndarray | None = None
 
 
 class ParametersStage:
@@ -93,4 +97,8 @@ class ParametersStage:
             p0 = edge.point + self.config.hinge_offset * outward
             axis_point = p0 + ((chosen.grasp_point - p0) @ edge.direction) * edge.direction
             axis_direction = edge.direction
-        return OpeningParameters(rules, chosen, fingers, axis_point, axis_direction)
+        spindle = None
+        if chosen.rotation_center is not None:
+            # The spindle stands square to the leaf; its sign needs the hinge side.
+            spindle = door.normal.copy() if side is None else handle_turn_axis(door.normal, side)
+        return OpeningParameters(rules, chosen, fingers, axis_point, axis_direction, spindle)
