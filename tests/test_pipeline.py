@@ -198,6 +198,21 @@ def test_push_bar_hinge_ignores_a_housing_cut_by_the_door_edge():
     assert hs.push_bar_hinge(door, up, cub, cluster, near[keep], heights[keep], border) == "right"
 
 
+def test_push_bar_hinge_is_not_widened_by_the_leafs_noise_beside_a_housing():
+    # A blob of the leaf's own noise, 1.2 cm proud (an iPhone-class scanner's noise is smooth
+    # over its dot spacing), beside the 7 cm hinge housing and reaching 7 cm below the bar:
+    # read as housing it would make that end 13.5 cm long, a latch housing, with the real
+    # latch housing cut by the door's edge. It stands far lower than the bar: not a housing.
+    from toolkit.recognition import hinge_side as hs
+    from toolkit.recognition.parameters import handle_frame
+    door, up, cluster, near, heights = _push_bar_scene(True, left_edge=-0.235)
+    x, y = np.meshgrid(np.arange(0.15, 0.21, 0.003), np.arange(0.115, 0.17, 0.003))
+    blob = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 1.5 - 0.012)])
+    near, heights = np.vstack([near, blob]), np.r_[heights, np.full(len(blob), 0.012)]
+    cub = handle_frame(cluster, door.normal, up)
+    assert hs.push_bar_hinge(door, up, cub, cluster, near, heights) == "right"
+
+
 def test_push_bar_hinge_on_points_too_sparse_to_bin_is_undecided():
     # 30 points 1 cm apart along the bar: no 5 mm bin holds enough for its percentiles.
     from toolkit.recognition import hinge_side as hs

@@ -44,7 +44,7 @@ def summarise(df: pd.DataFrame) -> str:
     if "err_spindle_axis_deg" in df:
         angle = df.loc[ok & right, "err_spindle_axis_deg"].dropna().to_numpy()
         if len(angle):
-            line += f" angle median {np.median(angle):.2f} deg"
+            line += f" angle median {np.median(angle):.3f} deg"
     if "hinge_out" in df:
         out = df["hinge_out"] & ok
         axis = df["err_hinge_line_distance"].notna()

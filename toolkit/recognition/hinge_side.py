@@ -42,6 +42,7 @@ HEIGHT_STEP = 0.015  # m: a thin tube's depth is pulled toward the door; a housi
 BEYOND = 0.02  # m past a housing's outer end that must still be door for its width to count
 SIDE_MARGIN = 0.01  # m inside the door's edges, as the handle stage's edge margin
 MIN_REACH_DIFFERENCE = 0.01  # m: the latch side reaches >= 1.5 cm farther from the middle
+STANDING_SHARE = 0.5  # of the handle's median height: a bar's or housing's front, not the leaf's noise
 MOUNT_SHARE = 0.5  # off-colour share that marks the end with the rosette
 MOUNT_CONTRAST = 0.3  # ... when the other end's share is lower by at least this
 
@@ -231,11 +232,16 @@ def push_bar_hinge(door, up: np.ndarray, cuboid, handle_points: np.ndarray, near
     lo = t.min()
     b = ((t - lo) / BIN).astype(np.int64)
     nb = int(b.max()) + 1
-    # 2nd-98th percentiles: a few stray pixels do not make a bin tall.
-    s02, s98 = _bin_percentiles(b, s, nb, (2.0, 98.0))
+    # 2nd-98th percentiles: a few stray pixels do not make a bin tall. The spread is read on
+    # the points standing at least STANDING_SHARE of the handle's height: the leaf's own depth
+    # noise stands proud of the door too, low, and a blob of it beside the bar (an iPhone-class
+    # scanner's noise is smooth over its dot spacing, in blobs a centimetre proud) would widen
+    # the bar's spread there as a housing does.
+    standing = h >= STANDING_SHARE * float(np.median(door.heights(handle_points)))
+    s02, s98 = _bin_percentiles(b[standing], s[standing], nb, (2.0, 98.0))
     span = s98 - s02
     h90 = _bin_percentiles(b, h, nb, (90.0,))[0]
-    occupied = np.isfinite(span)
+    occupied = np.isfinite(h90)
     span, h90 = _median3(span), _median3(h90)
     segments = _runs(occupied, SEGMENT_GAP_BINS)
     if not segments:
