@@ -2,7 +2,8 @@
 against a plain per-point, per-field reading of the same bytes with struct, on layouts the
 fast path does not see in the usual driver output: big endian, padding inside points and
 after rows, FLOAT64 and mixed coordinate types, x y z apart, separate r g b bytes, and
-unorganised clouds with NaN (and inf) in one coordinate only."""
+unorganised clouds with NaN (and inf) in one coordinate only; and decoded a few points at a
+time (blocks, some without a point with a return)."""
 from __future__ import annotations
 
 import math
@@ -90,10 +91,15 @@ LAYOUTS = {
 @pytest.mark.parametrize("big_endian", [False, True])
 @pytest.mark.parametrize("row_pad", [0, 5])
 @pytest.mark.parametrize("layout", list(LAYOUTS))
-def test_fast_decode_agrees_with_a_per_field_reading(layout, row_pad, big_endian):
+@pytest.mark.parametrize("block", [None, 3])
+def test_fast_decode_agrees_with_a_per_field_reading(layout, row_pad, big_endian, block, monkeypatch):
+    if block:  # many blocks: the 35 points 3 at a time, the ones of a run of no return with none
+        monkeypatch.setattr(rm, "BLOCK", block)
     fields, step, organised = LAYOUTS[layout]
     h, w = (5, 7) if organised else (1, 35)
     values = _values(h * w, seed=len(layout) + row_pad)
+    for c in "xyz":
+        values[c][20:27] = np.nan
     msg = _message(fields, step, h, w, values, big_endian, row_pad if organised else 0)
     ref_pts, ref_cols, ref_index = _reference(msg)
     pts, cols, keep, shape = rm.cloud_points(msg)

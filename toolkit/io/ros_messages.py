@@ -37,6 +37,7 @@ TYPES = STORE.types
 POINT_FIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 POINT_FIELD_CODES = {v: k for k, v in POINT_FIELD_TYPES.items()}
 MAX_IMAGE_SIDE = 16384  # pixels: a header claiming more is damage, not a camera
+BLOCK = 8192  # points a PointCloud2 is decoded by (see _decode)
 
 
 def stamp_ns(header) -> int:
@@ -55,7 +56,8 @@ def cloud_arrays(msg) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | 
     frame; N = height·width, row-major. InputError for a cloud without x/y/z fields or data
     shorter than its header says."""
     lay = _layout(msg)
-    return _xyz(lay, None), _cloud_colours(lay, None), lay.shape
+    points, colours, _, _ = _decode(lay, finite_only=False)
+    return points, colours, lay.shape
 
 
 def cloud_points(msg) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, tuple[int, int] | None]:
@@ -63,15 +65,12 @@ def cloud_points(msg) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, tuple[
     into the N = height·width points: what a reader keeps, gathered straight from the
     message's bytes (a cloud is mostly its bytes: each pass over them counts)."""
     lay = _layout(msg)
-    # A no-return point has z NaN (drivers set x, y, z NaN together): the points of finite z
-    # are gathered, and a non-finite sum of theirs (NaN and inf propagate) says the rare
-    # cloud with a NaN or inf in x or y alone, whose points are then tested one by one.
-    keep = np.flatnonzero(np.isfinite(lay.column("z")))
-    points = _xyz(lay, keep)
-    if not np.isfinite(points.sum()):
+    points, colours, keep, total = _decode(lay, finite_only=True)
+    if not np.isfinite(total):  # a NaN or inf in x or y alone: the points tested one by one
         good = np.isfinite(points).all(axis=1)
         keep, points = keep[good], points[good]
-    return points, _cloud_colours(lay, keep), keep, lay.shape
+        colours = None if colours is None else colours[good]
+    return points, colours, keep, lay.shape
 
 
 @dataclass
@@ -92,6 +91,14 @@ class _Layout:
         if self.n == 0:
             return np.zeros(0, dt)
         return np.ndarray((self.n,), dt, self.buf, off, (self.step,))
+
+    def points(self) -> np.ndarray:
+        """(n,) view of the points, each one opaque item of `step` bytes."""
+        return np.ndarray((self.n,), f"V{self.step}", self.buf, 0, (self.step,))
+
+    def of(self, points: np.ndarray) -> "_Layout":
+        """The layout of some of the points, gathered ((m,) items of points())."""
+        return _Layout(points.view(np.uint8), len(points), self.step, self.fields, self.order, None)
 
 
 def _layout(msg) -> _Layout:
@@ -121,47 +128,88 @@ def _layout(msg) -> _Layout:
     return _Layout(buf, h * w, step, fields, order, (h, w) if h > 1 else None)
 
 
-def _pick(a: np.ndarray, index: np.ndarray | None) -> np.ndarray:
-    """a[index], or a itself for index None."""
-    return a if index is None else a[index]
+def _decode(lay: _Layout, finite_only: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, float]:
+    """(points (M, 3) float64, colours (M, 3) uint8 or None, their (M,) int64 index, the
+    sum of the points) of every point (finite_only False: M = n, no index) or of the points
+    of finite z, never views of the message's bytes.
+
+    A no-return point has z NaN (drivers set x, y, z NaN together), so the points of finite
+    z are kept, and a non-finite sum (NaN and inf propagate) tells the rare cloud with a NaN
+    or inf in x or y alone. A cloud is decoded BLOCK points at a time, in one pass over the
+    message's bytes: a block's bytes are in the cache from its z test on when its points are
+    gathered, converted and summed, and its temporaries are small arrays the allocator hands
+    back block after block. (Reading a 5 MB message is memory-bound: each pass over it, or
+    over a temporary of its size, costs about as much as the decoding.)"""
+    n = lay.n
+    points = np.empty((n, 3))
+    field = _colour_field(lay)
+    colours = None if field is None else np.empty((n, 3), np.uint8)
+    keep = np.empty(n, np.int64) if finite_only else None
+    items, z = (lay.points(), lay.column("z")) if n else (None, None)
+    m, total, out = 0, 0.0, None
+    for start in range(0, n, BLOCK):
+        end = min(start + BLOCK, n)
+        if finite_only:
+            index = np.flatnonzero(np.isfinite(z[start:end]))
+            if not len(index):
+                continue
+            np.add(index, start, out=keep[m:m + len(index)])
+            block = lay.of(items[start:end][index])
+        else:
+            block = lay.of(items[start:end])
+        out = points[m:m + block.n]
+        _xyz_into(block, out)
+        if finite_only:
+            total += float(out.sum())
+        if colours is not None:
+            _colours_into(block, field, colours[m:m + block.n])
+        m += block.n
+    if m < n:  # the memory past the m points given back in place (a copy would be one more pass)
+        del out
+        try:
+            points.resize((m, 3))
+            keep.resize(m)
+            if colours is not None:
+                colours.resize((m, 3))
+        except ValueError:  # another reference to them (a debugger's): copies, as exact
+            points, keep = points[:m].copy(), keep[:m].copy()
+            colours = None if colours is None else colours[:m].copy()
+    return points, colours, keep, total
 
 
-def _xyz(lay: _Layout, index: np.ndarray | None) -> np.ndarray:
-    """(M, 3) float64 of the x, y, z fields of the points `index` (None: all)."""
+def _xyz_into(lay: _Layout, out: np.ndarray) -> None:
+    """out (n, 3) float64 ← the x, y, z fields of lay's points."""
     (dx, ox), (dy, oy), (dz, oz) = (lay.fields[c] for c in "xyz")
     size = dx.itemsize
     if dx == dy == dz and oy == ox + size and oz == oy + size:
-        # x y z side by side: each point's 3 coordinates gathered as one opaque item, then
+        # x y z side by side: each point's 3 coordinates copied as one opaque item, then
         # converted in one contiguous pass (a strided 3-wide conversion costs twice as much).
-        xyz = lay.column("x", f"V{3 * size}", ox)
-        xyz = xyz.copy() if index is None else xyz[index]  # never a view of the message's bytes
-        return xyz.view(dx).reshape(-1, 3).astype(np.float64, copy=False)
-    points = np.empty((lay.n if index is None else len(index), 3))
+        out[...] = lay.column("x", f"V{3 * size}", ox).copy().view(dx).reshape(-1, 3)
+        return
     for i, c in enumerate("xyz"):
-        points[:, i] = _pick(lay.column(c), index)
-    return points
+        out[:, i] = lay.column(c)
 
 
-def _cloud_colours(lay: _Layout, index: np.ndarray | None) -> np.ndarray | None:
-    fields = lay.fields
+def _colour_field(lay: _Layout) -> str | None:
+    """Which colour the points have: "rgb" or "rgba" (packed in 4 bytes), "r" (r, g, b
+    fields), or None (none, or a packed field of another size)."""
     for name in ("rgb", "rgba"):
-        if name in fields:
-            dt, offset = fields[name]
-            if dt.itemsize != 4:
-                return None
-            # 0x00RRGGBB (the PCL convention): gathered as 4-byte items, then its bytes
-            # (little endian: B G R at +0 +1 +2; big: R G B at +1 +2 +3) one column each.
-            packed = np.ascontiguousarray(_pick(lay.column(name, "V4", offset), index)).view(np.uint8).reshape(-1, 4)
-            out = np.empty((len(packed), 3), np.uint8)
-            for i, at in enumerate((2, 1, 0) if lay.order == "<" else (1, 2, 3)):
-                out[:, i] = packed[:, at]
-            return out
-    if all(c in fields for c in "rgb"):
-        out = np.empty((lay.n if index is None else len(index), 3), np.uint8)
+        if name in lay.fields:
+            return name if lay.fields[name][0].itemsize == 4 else None
+    return "r" if all(c in lay.fields for c in "rgb") else None
+
+
+def _colours_into(lay: _Layout, field: str, out: np.ndarray) -> None:
+    """out (n, 3) uint8 RGB ← the colour `field` (_colour_field) of lay's points."""
+    if field == "r":
         for i, c in enumerate("rgb"):
-            out[:, i] = _pick(lay.column(c), index)
-        return out
-    return None
+            out[:, i] = lay.column(c)
+        return
+    # 0x00RRGGBB (the PCL convention): its bytes (little endian: B G R at +0 +1 +2; big:
+    # R G B at +1 +2 +3) one column each.
+    packed = np.ndarray((lay.n, 4), np.uint8, lay.buf, lay.fields[field][1], (lay.step, 1))
+    for i, at in enumerate((2, 1, 0) if lay.order == "<" else (1, 2, 3)):
+        out[:, i] = packed[:, at]
 
 
 def pack_cloud(points: np.ndarray, colours: np.ndarray | None = None, *, organised: tuple[int, int] | None = None,

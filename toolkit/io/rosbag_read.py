@@ -31,6 +31,7 @@ from toolkit.cloud import PointCloud
 from toolkit.errors import InputError
 from toolkit.geometry.tf import TransformError, TransformTree, apply, frame_name
 from toolkit.io import ros_messages as rm
+from toolkit.io import rosbag_mcap
 from toolkit.io.mcap_scan import depth_m_to_cloud
 
 __all__ = ["is_ros_bag", "BagReader", "BagFrame", "DepthSource", "sensor_hint"]
@@ -195,15 +196,15 @@ class BagReader:
         start = None if self.at is None else reader.start_time + int(round(self.at * 1e9))
         index, info, colours, pending, done = -1, None, [], [], 0
         if start is not None:  # messages keep their index on the topic, counted (not decoded) up to the time
-            index += sum(1 for _ in reader.messages([c for c in conns if c.topic == src.topic], stop=start))
+            index += sum(1 for _ in _messages(reader, [c for c in conns if c.topic == src.topic], stop=start))
         if start is not None and src.info_topic:
             # A CameraInfo sent once, before the chosen time, still holds for the frames after it.
-            for con, _t, raw in reader.messages([c for c in conns if c.topic == src.info_topic], stop=start):
+            for con, _t, raw in _messages(reader, [c for c in conns if c.topic == src.info_topic], stop=start):
                 info = raw
             info = None if info is None else _decoded(reader, src.info_topic, info)
         name = f"{self.path}@{src.topic}"
         try:
-            for con, log_ns, raw in reader.messages(connections=conns, start=start):
+            for con, log_ns, raw in _messages(reader, conns, start=start):
                 try:
                     # A memoryview: rosbags then slices the CDR without copying it, and a
                     # cloud's data stays a view of the bytes read (one copy fewer per message).
@@ -313,6 +314,12 @@ class BagReader:
         except InputError as e:
             out.error = str(e)
         return out
+
+
+def _messages(reader: AnyReader, conns: list, start: int | None = None, stop: int | None = None):
+    """reader.messages(conns, start, stop), streamed without copies from MCAP storage (rosbag_mcap)."""
+    fast = rosbag_mcap.messages(reader, conns, start, stop)
+    return fast if fast is not None else reader.messages(connections=conns, start=start, stop=stop)
 
 
 def _ready(msg, info, colours: list, src: DepthSource) -> bool:
