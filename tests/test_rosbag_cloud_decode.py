@@ -3,7 +3,7 @@ against a plain per-point, per-field reading of the same bytes with struct, on l
 fast path does not see in the usual driver output: big endian, padding inside points and
 after rows, FLOAT64 and mixed coordinate types, x y z apart, separate r g b bytes, and
 unorganised clouds with NaN (and inf) in one coordinate only; and decoded a few points at a
-time (blocks, some without a point with a return)."""
+time (many blocks)."""
 from __future__ import annotations
 
 import math
@@ -93,7 +93,7 @@ LAYOUTS = {
 @pytest.mark.parametrize("layout", list(LAYOUTS))
 @pytest.mark.parametrize("block", [None, 3])
 def test_fast_decode_agrees_with_a_per_field_reading(layout, row_pad, big_endian, block, monkeypatch):
-    if block:  # many blocks: the 35 points 3 at a time, the ones of a run of no return with none
+    if block:  # many blocks: the 35 points 3 at a time
         monkeypatch.setattr(rm, "BLOCK", block)
     fields, step, organised = LAYOUTS[layout]
     h, w = (5, 7) if organised else (1, 35)

@@ -3,8 +3,10 @@
 Run: .venv/bin/python -m evaluation.benchmarks.bench_rosbag [--n 1000] [--storage mcap|sqlite3]
 
 Writes a rosbag2 of N messages (x y z FLOAT32 and packed rgb, 16 bytes a point, 4.9 MB a
-message, about one pixel in ten without a return) into a temporary folder, then reads it
-twice: rosbags' raw message loop alone (the baseline: storage and I/O), and
+message, about one pixel in ten without a return) into a temporary folder under the system's
+temporary directory (removed at the end, also on error), then reads it: rosbags' raw message
+loop alone (the baseline: storage and I/O), toolkit.io.rosbag_mcap's message loop over the
+same bag (MCAP storage: the messages BagReader reads, without copies), and
 toolkit.io.rosbag_read.BagReader.frames() (deserialised, decoded into PointClouds in the
 optical frame). Prints messages per second of each, their ratio, and the peak resident memory
 growth while reading, which stays at a few messages' worth when the bag is streamed (a bag
@@ -16,6 +18,7 @@ in turn), a ratio that holds on a busy machine better than the rates do.
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import tempfile
 import time
@@ -26,6 +29,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from toolkit.io import ros_messages as rm
+from toolkit.io import rosbag_mcap
 from toolkit.io.rosbag_read import BagReader
 
 H, W = 480, 640
@@ -61,16 +65,15 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=1000, help="messages in the bag (default 1000)")
     parser.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
     args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory(prefix="bench-rosbag-") as tmp:
         bag = Path(tmp) / "bag"
         t = time.perf_counter()
         write(bag, args.n, args.storage)
         size = sum(f.stat().st_size for f in bag.iterdir()) / 1e9
-        print(f"wrote {args.n} messages ({size:.2f} GB, {args.storage}) in {time.perf_counter() - t:.1f} s")
-        t, c = time.perf_counter(), time.process_time()
-        with AnyReader([bag]) as r:
-            raw_n = sum(1 for _ in r.messages())
-        raw_rate, raw_cpu = raw_n / (time.perf_counter() - t), (time.process_time() - c) / raw_n
+        print(f"wrote {args.n} messages ({size:.2f} GB, {args.storage}) into {tmp} in {time.perf_counter() - t:.1f} s")
+        raw_rate, raw_cpu = loop_rate(bag, rosbags=True)
+        fast = loop_rate(bag, rosbags=False) if args.storage == "mcap" else None
         before = maxrss_mb()
         t, c = time.perf_counter(), time.process_time()
         n = points = 0
@@ -79,13 +82,16 @@ def main() -> None:
             points += len(fr.cloud)
         rate, cpu = n / (time.perf_counter() - t), (time.process_time() - c) / max(n, 1)
         growth = maxrss_mb() - before
+    print(f"temporary folder {tmp} removed: {not Path(tmp).exists()}")
     # CPU seconds per message are printed beside the rates: on a shared machine the wall-clock
     # rate measures the other jobs, the CPU time the reader (its inverse is the rate one free
     # core would reach, I/O aside).
-    print(f"raw message loop (rosbags):       {raw_rate:8.1f} messages/s, {1e3 * raw_cpu:.1f} ms CPU a message")
+    print(f"raw message loop (rosbags):        {raw_rate:8.1f} messages/s, {1e3 * raw_cpu:.1f} ms CPU a message")
+    if fast is not None:
+        print(f"raw message loop (rosbag_mcap):    {fast[0]:8.1f} messages/s, {1e3 * fast[1]:.2f} ms CPU a message")
     print(f"BagReader.frames (decoded clouds): {rate:8.1f} messages/s ({points / max(n, 1):.0f} points each), "
-          f"{rate / raw_rate:.2f} of the raw loop; {1e3 * cpu:.1f} ms CPU a message = {1 / cpu:.0f} messages/s "
-          f"on one free core; target >= 100")
+          f"{rate / raw_rate:.2f} of rosbags' raw loop; "
+          f"{1e3 * cpu:.1f} ms CPU a message = {1 / cpu:.0f} messages/s on one free core; target >= 100")
     print(f"peak resident memory growth while reading: {growth:.0f} MB (one message is {H * W * 16 / 1e6:.1f} MB)")
     pts, cols = scene_cloud(0)
     msg = rm.pack_cloud(pts, cols, organised=(H, W), frame="camera_depth_optical_frame")
@@ -93,6 +99,17 @@ def main() -> None:
     t_decode, t_copy = cpu_ms_in_turn([lambda: rm.cloud_points(msg), lambda: np.array(msg.data, copy=True)], 15)
     print(f"decoding one message in memory: {t_decode:.1f} ms CPU median, {t_decode / t_copy:.1f} x a copy of its "
           f"data ({t_copy:.2f} ms)")
+
+
+def loop_rate(bag: Path, rosbags: bool) -> tuple[float, float]:
+    """(messages/s, CPU s a message) of a loop over every message of the bag, by rosbags'
+    reader or by rosbag_mcap's."""
+    t, c = time.perf_counter(), time.process_time()
+    with AnyReader([bag], default_typestore=rm.STORE) as r:
+        conns = list(r.connections)
+        stream = r.messages(conns) if rosbags else rosbag_mcap.messages(r, conns)
+        n = sum(1 for _ in stream)
+    return n / (time.perf_counter() - t), (time.process_time() - c) / max(n, 1)
 
 
 def cpu_ms_in_turn(fns: list, repeats: int) -> list[float]:

@@ -37,7 +37,7 @@ TYPES = STORE.types
 POINT_FIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 POINT_FIELD_CODES = {v: k for k, v in POINT_FIELD_TYPES.items()}
 MAX_IMAGE_SIDE = 16384  # pixels: a header claiming more is damage, not a camera
-BLOCK = 8192  # points a PointCloud2 is decoded by (see _decode)
+BLOCK = 8192  # points of a PointCloud2 decoded at a time (see _decode)
 
 
 def stamp_ns(header) -> int:
@@ -135,45 +135,29 @@ def _decode(lay: _Layout, finite_only: bool) -> tuple[np.ndarray, np.ndarray | N
 
     A no-return point has z NaN (drivers set x, y, z NaN together), so the points of finite
     z are kept, and a non-finite sum (NaN and inf propagate) tells the rare cloud with a NaN
-    or inf in x or y alone. A cloud is decoded BLOCK points at a time, in one pass over the
-    message's bytes: a block's bytes are in the cache from its z test on when its points are
-    gathered, converted and summed, and its temporaries are small arrays the allocator hands
-    back block after block. (Reading a 5 MB message is memory-bound: each pass over it, or
-    over a temporary of its size, costs about as much as the decoding.)"""
-    n = lay.n
-    points = np.empty((n, 3))
+    or inf in x or y alone. The outputs are allocated at their exact size, which message
+    after message is the size of the last message's outputs: the allocator hands their memory
+    back rather than fresh pages (each page's first touch costs a fault, and for a 5 MB
+    cloud the faults cost more than the decoding). The points are then decoded BLOCK at a
+    time: a block's points gathered (np.take copies 16- and 32-byte items fast, whatever the
+    alignment of the message in its chunk), converted, summed and coloured while in the
+    cache, its temporaries small arrays used again block after block."""
+    items = lay.points() if lay.n else None
+    keep = np.flatnonzero(np.isfinite(lay.column("z"))) if finite_only else None
+    m = lay.n if keep is None else len(keep)
+    points = np.empty((m, 3))
     field = _colour_field(lay)
-    colours = None if field is None else np.empty((n, 3), np.uint8)
-    keep = np.empty(n, np.int64) if finite_only else None
-    items, z = (lay.points(), lay.column("z")) if n else (None, None)
-    m, total, out = 0, 0.0, None
-    for start in range(0, n, BLOCK):
-        end = min(start + BLOCK, n)
-        if finite_only:
-            index = np.flatnonzero(np.isfinite(z[start:end]))
-            if not len(index):
-                continue
-            np.add(index, start, out=keep[m:m + len(index)])
-            block = lay.of(items[start:end][index])
-        else:
-            block = lay.of(items[start:end])
-        out = points[m:m + block.n]
+    colours = None if field is None else np.empty((m, 3), np.uint8)
+    total = 0.0
+    for start in range(0, m, BLOCK):
+        end = min(start + BLOCK, m)
+        block = lay.of(items[start:end] if keep is None else np.take(items, keep[start:end]))
+        out = points[start:end]
         _xyz_into(block, out)
         if finite_only:
             total += float(out.sum())
         if colours is not None:
-            _colours_into(block, field, colours[m:m + block.n])
-        m += block.n
-    if m < n:  # the memory past the m points given back in place (a copy would be one more pass)
-        del out
-        try:
-            points.resize((m, 3))
-            keep.resize(m)
-            if colours is not None:
-                colours.resize((m, 3))
-        except ValueError:  # another reference to them (a debugger's): copies, as exact
-            points, keep = points[:m].copy(), keep[:m].copy()
-            colours = None if colours is None else colours[:m].copy()
+            _colours_into(block, field, colours[start:end])
     return points, colours, keep, total
 
 
