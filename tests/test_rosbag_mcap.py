@@ -101,9 +101,8 @@ def test_same_messages_as_rosbags(tmp_path, compression):
     bag = write(tmp_path / "b", [k * S for k in range(1, 40)], compression=compression)
     want, got = both(bag)
     assert len(want) == 1 + 2 * 39 and got == want
-    with AnyReader([bag]) as r:
-        assert len({ci.message_start_time for ci in make_reader(open(r.readers[0].storage.storages[0].path, "rb"))
-                    .get_summary().chunk_indexes}) >= 2  # several chunks
+    with AnyReader([bag]) as r, open(r.readers[0].storage.storages[0].path, "rb") as f:
+        assert len(make_reader(f).get_summary().chunk_indexes) >= 2  # several chunks
     # Time windows, one topic, and the storage file alone.
     for start, stop in ((5 * S, None), (None, 7 * S), (5 * S + 1, 20 * S), (100 * S, None)):
         want, got = both(bag, {"/camera/depth/points"}, start, stop)

@@ -1,11 +1,13 @@
 """Depth frames of a recorded ROS bag, streamed: clouds in their sensor's optical frame.
 
 A bag is a rosbag2 folder (metadata.yaml with MCAP or sqlite3 storage), one of its .mcap or
-.db3 files alone, or a ROS 1 .bag; rosbags reads them all with the message definitions the
-bag carries. The depth source is a sensor_msgs/PointCloud2 topic, or a depth
-sensor_msgs/Image topic (16UC1 mm, 32FC1 m) with the CameraInfo of the same frame and, when
-one is recorded, the colour Image registered to it (same frame and size). With no topic
-named, the bag must hold exactly one depth source; with several, `BagReader` lists them.
+.db3 files alone, or a ROS 1 .bag; rosbags opens them all with the message definitions the
+bag carries and reads their messages, but for MCAP storage, whose messages
+toolkit.io.rosbag_mcap streams without copies (the same messages in the same order). The
+depth source is a sensor_msgs/PointCloud2 topic, or a depth sensor_msgs/Image topic (16UC1
+mm, 32FC1 m) with the CameraInfo of the same frame and, when one is recorded, the colour
+Image registered to it (same frame and size). With no topic named, the bag must hold
+exactly one depth source; with several, `BagReader` lists them.
 
 The TF tree (tf2_msgs/TFMessage on /tf and /tf_static) is read first (it is small); a
 cloud in another frame (base_link, map) is then taken into its sensor's optical frame: the
