@@ -1,11 +1,13 @@
 """Depth frames of a recorded ROS bag, streamed: clouds in their sensor's optical frame.
 
 A bag is a rosbag2 folder (metadata.yaml with MCAP or sqlite3 storage), one of its .mcap or
-.db3 files alone, or a ROS 1 .bag; rosbags reads them all with the message definitions the
-bag carries. The depth source is a sensor_msgs/PointCloud2 topic, or a depth
-sensor_msgs/Image topic (16UC1 mm, 32FC1 m) with the CameraInfo of the same frame and, when
-one is recorded, the colour Image registered to it (same frame and size). With no topic
-named, the bag must hold exactly one depth source; with several, `BagReader` lists them.
+.db3 files alone, or a ROS 1 .bag; rosbags opens them all with the message definitions the
+bag carries and reads their messages, but for MCAP storage, whose messages
+toolkit.io.rosbag_mcap streams without copies (the same messages in the same order). The
+depth source is a sensor_msgs/PointCloud2 topic, or a depth sensor_msgs/Image topic (16UC1
+mm, 32FC1 m) with the CameraInfo of the same frame and, when one is recorded, the colour
+Image registered to it (same frame and size). With no topic named, the bag must hold
+exactly one depth source; with several, `BagReader` lists them.
 
 The TF tree (tf2_msgs/TFMessage on /tf and /tf_static) is read first (it is small); a
 cloud in another frame (base_link, map) is then taken into its sensor's optical frame: the
@@ -31,6 +33,7 @@ from toolkit.cloud import PointCloud
 from toolkit.errors import InputError
 from toolkit.geometry.tf import TransformError, TransformTree, apply, frame_name
 from toolkit.io import ros_messages as rm
+from toolkit.io import rosbag_mcap
 from toolkit.io.mcap_scan import depth_m_to_cloud
 
 __all__ = ["is_ros_bag", "BagReader", "BagFrame", "DepthSource", "sensor_hint"]
@@ -195,15 +198,15 @@ class BagReader:
         start = None if self.at is None else reader.start_time + int(round(self.at * 1e9))
         index, info, colours, pending, done = -1, None, [], [], 0
         if start is not None:  # messages keep their index on the topic, counted (not decoded) up to the time
-            index += sum(1 for _ in reader.messages([c for c in conns if c.topic == src.topic], stop=start))
+            index += sum(1 for _ in _messages(reader, [c for c in conns if c.topic == src.topic], stop=start))
         if start is not None and src.info_topic:
             # A CameraInfo sent once, before the chosen time, still holds for the frames after it.
-            for con, _t, raw in reader.messages([c for c in conns if c.topic == src.info_topic], stop=start):
+            for con, _t, raw in _messages(reader, [c for c in conns if c.topic == src.info_topic], stop=start):
                 info = raw
             info = None if info is None else _decoded(reader, src.info_topic, info)
         name = f"{self.path}@{src.topic}"
         try:
-            for con, log_ns, raw in reader.messages(connections=conns, start=start):
+            for con, log_ns, raw in _messages(reader, conns, start=start):
                 try:
                     # A memoryview: rosbags then slices the CDR without copying it, and a
                     # cloud's data stays a view of the bytes read (one copy fewer per message).
@@ -313,6 +316,12 @@ class BagReader:
         except InputError as e:
             out.error = str(e)
         return out
+
+
+def _messages(reader: AnyReader, conns: list, start: int | None = None, stop: int | None = None):
+    """reader.messages(conns, start, stop), streamed without copies from MCAP storage (rosbag_mcap)."""
+    fast = rosbag_mcap.messages(reader, conns, start, stop)
+    return fast if fast is not None else reader.messages(connections=conns, start=start, stop=stop)
 
 
 def _ready(msg, info, colours: list, src: DepthSource) -> bool:
