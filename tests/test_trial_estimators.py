@@ -12,7 +12,7 @@ import pytest
 
 from toolkit.planning import arcs
 from toolkit.planning.base_placement import carried_poses, held_off_wall, push_base_candidates, wall_clearance
-from toolkit.planning.contact_sensing import (contact_slip, door_gave, lever_angle_from_contacts,
+from toolkit.planning.contact_sensing import (contact_slip, door_gave, handle_moved, lever_angle_from_contacts,
                                               moment_about_axis, to_hand_frame)
 from toolkit.planning.hinge_refit import refit_hinge
 
@@ -127,6 +127,25 @@ def test_door_gives_and_moment_about_the_spindle():
     assert door_gave(0.018, 0.02) and not door_gave(0.004, 0.02) and not door_gave(0.0, 0.0)
     # 10 N tangential at 0.1 m from a z axis: 1 N m.
     assert moment_about_axis([[0.1, 0, 0]], [[0, 10.0, 0]], [0, 0, 0], [0, 0, 1]) == pytest.approx(1.0)
+
+
+def test_a_hand_sliding_along_a_knob_that_stays_is_not_the_door_giving():
+    """A test pull of 20 mm along +y. Holding a door that gives, the touch goes with the
+    hand; sliding 18 mm along a latched knob (the door's play 2 mm), the touch stays on
+    the knob's widest ring: the hand's own motion reads alike in both."""
+    d = np.array([0.0, 1.0, 0.0])
+    ring = {f: np.array([0.03 * math.cos(a), 0.0, 1.0 + 0.03 * math.sin(a)])
+            for f, a in zip(("finger_1", "finger_2", "thumb"), (0.5, 2.6, 4.7))}
+    held = {f: p + 0.02 * d for f, p in ring.items()}
+    slid = {f: p + 0.002 * d for f, p in ring.items()}
+    assert handle_moved(ring, held, d) == pytest.approx(0.02)
+    assert handle_moved(ring, slid, d) == pytest.approx(0.002)
+    assert door_gave(handle_moved(ring, held, d), 0.02) and not door_gave(handle_moved(ring, slid, d), 0.02)
+    # One finger's touch jumping to its phalanx's edge does not decide.
+    jumped = {**held, "thumb": held["thumb"] - 0.03 * d}
+    assert handle_moved(ring, jumped, d) == pytest.approx(0.02)
+    assert handle_moved(ring, {}, d) is None
+    assert handle_moved(ring, {"finger_1": held["finger_1"]}, -2 * d) == pytest.approx(-0.02)
 
 
 def test_one_skill_per_htn_action():

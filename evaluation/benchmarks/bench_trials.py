@@ -1,6 +1,6 @@
 """Door-opening trials: friction-only holding (the reported figure) and the constraint hold
 (an ablation, reported apart) on the same scenes, with perception and/or the oracle:
-success with scene-bootstrap 95 % intervals, per handle type and opening, the first broken
+success with scene-bootstrap and Wilson 95 % intervals, per handle type and opening, the first broken
 success criterion, slips per trial, simulated time to open, the largest forces held on the
 fingers and on the fixed surroundings, and the real-time factor
 (simulated / wall time per trial, one process, i.e. one core).
@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from toolkit.priors import HANDLE_TYPES
-from toolkit.trials.batch import run_batch
+from toolkit.trials.batch import run_batch, wilson
 
 BOOTSTRAP = 2000
 
@@ -41,7 +41,9 @@ def _line(label: str, g: pd.DataFrame, rng) -> str:
     r, lo, hi = bootstrap_rate(g, rng)
     tto = g.time_to_open.dropna() if "time_to_open" in g else pd.Series(dtype=float)
     slips = g.slips.fillna(0) if "slips" in g else pd.Series([0] * len(g))
+    wl, wh = wilson(int(g.success.sum()), len(g))
     return (f"    {label:<20} {int(g.success.sum())}/{len(g)} = {100 * r:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+            f" Wilson [{100 * wl:.1f}, {100 * wh:.1f}]"
             f"  slips/trial {slips.mean():.2f}  time to open median "
             + (f"{tto.median():.1f} s (n {len(tto)})" if len(tto) else "-"))
 

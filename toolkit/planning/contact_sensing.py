@@ -1,6 +1,7 @@
 """What the hand's own sensors tell about the handle and the door: a lever's angle from
 where the pads touch it, slip from the touch moving over the pads, whether the door gave to
-a test pull, the moment of the touch about the spindle.
+a test pull (and how far the handle went with the hand in it), the moment of the touch
+about the spindle.
 
 Pure functions on arrays. Frame: the world (z up) unless a name says hand frame; points
 metres, angles radians, forces newtons, moments newton-metres.
@@ -58,6 +59,21 @@ def contact_slip(before: dict[str, np.ndarray], after: dict[str, np.ndarray], mi
         return math.inf
     moved = sorted((float(np.linalg.norm(after[f] - before[f])) for f in both), reverse=True)
     return moved[min(min_fingers, len(moved)) - 1]
+
+
+def handle_moved(before: dict[str, np.ndarray], after: dict[str, np.ndarray], direction) -> float | None:
+    """How far (m) along `direction` (world) the handle moved between two readings of where
+    the pads touch it (finger -> world point, the pads' reading carried into the world by
+    the arm's encoders): a touch the hand carries along moves with the hand, a touch over
+    which the hand slides stays on the handle where it was. Grip and slide alike move the
+    hand; only the first moves the touch. The median over the fingers touching in both
+    readings, so that one finger's contact passing from its pad to the phalanx's edge does
+    not decide; None where no finger touches in both."""
+    both = sorted(set(before) & set(after))
+    if not both:
+        return None
+    d = unit(direction)
+    return float(np.median([(np.asarray(after[f], float) - np.asarray(before[f], float)) @ d for f in both]))
 
 
 def door_gave(displacement: float, commanded: float, fraction: float = 0.5) -> bool:

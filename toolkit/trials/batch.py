@@ -114,8 +114,9 @@ def run_batch(dataset: str | Path, count: int, out: str | Path, *, workers: int 
         policies = done.policy if "policy" in done else pd.Series(["htn"] * n)
         perceptions = perceptions.where(~done.oracle.astype(bool), "oracle")
         have = set(zip(done.scene_id, done.oracle.astype(bool), done.seed.astype(int), holds, perceptions, policies))
+    ids = scene_ids(dataset, count, types)
     jobs = [(str(dataset), s, o, seed, time_limit, str(out) if record else None, hold, perception, policy)
-            for s in scene_ids(dataset, count, types) for o in modes
+            for s in ids for o in modes
             if (s, o, seed, hold, "oracle" if o else perception_name, policy_name) not in have]
     rows = [] if not len(done) else done.to_dict("records")
     if jobs:

@@ -1,11 +1,21 @@
 """The trials' door mechanism: the scene's (generators.scene.mechanism.DoorMechanism) with
-the return spring of a knob taken from this module instead of the generator's figure for
-levers and knobs alike.
+a knob's return spring modelled as a spring.
 
-The generator's mechanism gives every lever and knob one return spring, 1.5 N·m at full
-travel. A knob's spring is the trial's model of a knob latch set, not part of the scene's
-data: it is set here, with its source in toolkit/robot/datasheets.md ("Door hardware the
-trials assume"), so that changing it changes no generated scene file.
+The generator gives every lever and knob a return spring of 1.5 N·m *at full travel*, and
+drives it as a position motor at that force limit: held anywhere off its rest, the handle
+is pulled back with the full 1.5 N·m, from its first degree of turn on. A lever is held by
+its shape (the fingers on top carry it) and does not mind; a knob is held by friction
+alone, and a three-finger pinch of the SDH-like hand (about 18 N per pad, datasheets.md)
+transmits at most μ r ΣN ≈ 0.9 × r × 54 N about the spindle: 0.97 N·m on a 20 mm knob,
+1.5 N·m only from a 31 mm one. Under the motor most knobs could not be turned at all.
+
+Here a knob's spring is a torsion spring: its moment rises in proportion to the turn from
+rest, to `knob_spring` at the handle's full travel (its upper joint limit), so that at the
+unlatch angle (0.6-0.9 rad of 1.1-1.3, generators/handles/knob.py) it is 0.7-1.2 N·m for
+the generator's 1.5. The figure and the linear law are the trial's model of a knob latch
+set (toolkit/robot/datasheets.md, "Door hardware the trials assume"); setting it here
+changes no generated scene file. The rigid stops at either end of the travel stay the
+generator's.
 
 Moments N·m, angles rad.
 """
@@ -13,28 +23,42 @@ from __future__ import annotations
 
 import pybullet as pb
 
-from generators.scene.mechanism import STOP_PENETRATION, DoorMechanism
+from generators.scene.mechanism import HANDLE_SPRING_TORQUE, STOP_PENETRATION, DoorMechanism
 
-# N·m: the knob's return spring at full travel. None: the generator's spring, as for levers.
-KNOB_SPRING_TORQUE: float | None = None
-# Position gain of the spring's motor, as the generator's (a soft pull back to rest).
-SPRING_GAIN = 0.05
+# N·m: the knob's return spring at full travel, the generator's figure for levers and knobs.
+KNOB_SPRING_TORQUE: float = HANDLE_SPRING_TORQUE
+
+
+def spring_moment(q: float, full_travel: float, at_full: float) -> float:
+    """Return moment (N·m, toward rest) of a linear torsion spring turned q (rad) from rest,
+    giving `at_full` at `full_travel` (rad > 0); nothing at or below rest."""
+    return at_full * max(q, 0.0) / full_travel
 
 
 class TrialMechanism(DoorMechanism):
-    """DoorMechanism with the knob's return spring `knob_spring` (N·m; None: the generator's).
+    """DoorMechanism whose knob return spring is a torsion spring of `knob_spring` (N·m) at
+    full travel (see the module); levers and the push bar as the generator has them.
 
-    handle_type: the scene's handle type ('knob' gets `knob_spring`)."""
+    handle_type: the scene's handle type ('knob' gets the spring)."""
 
     def __init__(self, scene, spec_door: dict, unlatch: float | None, handle_type: str,
-                 knob_spring: float | None = KNOB_SPRING_TORQUE):
+                 knob_spring: float = KNOB_SPRING_TORQUE):
         super().__init__(scene, spec_door, unlatch)
-        self.spring = knob_spring if handle_type == "knob" else None
+        if knob_spring < 0:
+            raise ValueError(f"knob_spring must be >= 0 N·m, not {knob_spring}")
+        self.spring = knob_spring if handle_type == "knob" and self.handle is not None else None
+        lo, hi = self.handle_limits
+        self.rest, self.full_travel = lo, hi - lo
 
     def _drive_handle(self, q: float) -> None:
         lo, hi = self.handle_limits
         if self.spring is None or q > hi + STOP_PENETRATION or q < lo - STOP_PENETRATION:
             super()._drive_handle(q)
             return
-        pb.setJointMotorControl2(self.body, self.handle, pb.POSITION_CONTROL, targetPosition=0.0,
-                                 force=self.spring, positionGain=SPRING_GAIN, physicsClientId=self.client)
+        c = self.client
+        # The motor off (a position motor at its force limit is no spring), the spring's
+        # moment as a joint torque, which the leaf reacts.
+        pb.setJointMotorControl2(self.body, self.handle, pb.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0,
+                                 physicsClientId=c)
+        pb.setJointMotorControl2(self.body, self.handle, pb.TORQUE_CONTROL,
+                                 force=-spring_moment(q - self.rest, self.full_travel, self.spring), physicsClientId=c)
