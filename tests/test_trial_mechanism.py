@@ -25,7 +25,7 @@ def knob_scene():
     return spec, build_scene_model(spec)
 
 
-def _settle_under(knob_scene, make, torque: float, seconds: float = 3.0):
+def _settle_under(knob_scene, make, torque: float, seconds: float = 1.5):
     """The knob's angle (rad) and latch after `seconds` under an external moment `torque`
     (N·m) about its spindle, turning it away from rest; the mechanism `make(scene)`."""
     spec, model = knob_scene

@@ -20,8 +20,8 @@ small test pull (or push) along the door's opening direction: if the hand, measu
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
 gives, but leaves its touch behind on the knob), the door has given. If not, the hand turns
-back, grasps again and turns once more, LATCH_TRIES in all. The touch is watched over the pads during the turn: a
-handle moving over them by more than SLIP_DISTANCE is a slip, counted.
+back, grasps again and turns once more, LATCH_TRIES in all. The touch is watched over the
+pads during the turn: a handle moving over them by more than SLIP_DISTANCE is a slip, counted.
 
 Frames world, metres, radians, newtons, seconds.
 """
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toolkit.planning import arcs
-from toolkit.robot import gripper, model
+from toolkit.robot import gripper
 from toolkit.priors import OPERATING_FORCE_MAX
 from toolkit.planning.contact_sensing import (contact_slip, door_gave, handle_moved, lever_angle_from_contacts,
                                               to_hand_frame)
@@ -70,14 +70,6 @@ SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # its fingers long before the wrist feels STOP_FORCE_RISE. (Under the hold-constraint
 # ablation the weld, not the fingers, carries the handle: their joints tell nothing there.)
 FINGER_YIELD = math.radians(6.0)
-# A knob under friction holding: the turn also stops where the wrist's moment about the
-# spindle reaches this fraction of what the pads can hold, the pads' friction coefficient
-# on metal (their rating, datasheets.md) times the sum of their normal forces at their
-# radii about the spindle (tactile pads, arm encoders). A knob held at the grip's very limit
-# leaves its friction nothing for the test pull or push that follows, and slips back; one
-# held short of it may stand short of its unlatch angle. The first try keeps a margin, the
-# second (the "larger turn") goes closer to the limit.
-GRIP_MARGINS = (0.8, 0.92)
 
 
 @dataclass
@@ -88,19 +80,15 @@ class TurnReport:
     stop_felt: the handle held the hand back after turning with it (see the module).
     grip_gave: the fingers were pushed open on a knob: the grip gave, the knob's own turn
     unknown. held_early: the handle held the hand back, or pushed the fingers open, before
-    the hand had turned past its own lag allowance: no turn of the handle seen. at_grip_limit:
-    a knob's moment reached the grip's margin (GRIP_MARGINS) and the turn stopped there."""
+    the hand had turned past its own lag allowance: no turn of the handle seen."""
 
     turned: float
     stop_felt: bool = False
     grip_gave: bool = False
     held_early: bool = False
-    at_grip_limit: bool = False
 
     def describe(self) -> str:
         d = math.degrees(self.turned)
-        if self.at_grip_limit:
-            return f"turning the knob {d:.1f} deg, as far as the grip holds it"
         if self.stop_felt:
             return f"turning the handle to its stop ({d:.1f} deg)"
         if self.grip_gave:
@@ -114,15 +102,6 @@ def finger_flex(ctx: SkillContext) -> np.ndarray:
     """Encoder reading (rad) of the hand's flexing joints, in gripper.FLEX_JOINTS order."""
     q = ctx.sensors.joint_positions()
     return q[[ctx.robot.q_index[n] for n in gripper.FLEX_JOINTS]]
-
-
-def grip_moment(ctx: SkillContext, axis_point: np.ndarray, axis: np.ndarray) -> float:
-    """The largest moment (N*m) about the spindle (axis_point, unit axis; world) that the
-    pads hold by friction as they press now: their rated friction coefficient times each
-    pad's normal force at its touch's distance from the axis (tactile pads, arm encoders)."""
-    forces, touch = ctx.sensors.finger_forces(), ctx.sensors.finger_contact_points()
-    return model.PAD_FRICTION * sum(forces[f] * float(np.linalg.norm(np.cross(x - axis_point, axis)))
-                                    for f, x in touch.items())
 
 
 def _turned_about(R1: np.ndarray, R0: np.ndarray, k: np.ndarray) -> float:
@@ -162,7 +141,7 @@ class Unlatch(Skill):
     def _turn_until_gives(self, ctx: SkillContext, p) -> None:
         start = ctx.ctrl.q_cmd.copy()
         for attempt in range(LATCH_TRIES):
-            report = self._turn(ctx, p, GRIP_MARGINS[min(attempt, len(GRIP_MARGINS) - 1)])
+            report = self._turn(ctx, p)
             ctx.ctrl.wait(0.2)
             if self._door_gives(ctx):
                 return
@@ -192,11 +171,10 @@ class Unlatch(Skill):
                                       ctx.world_R(p["axis"]), ctx.world(grasp))
         return a if a is not None and a > PRETURN_MIN else 0.0
 
-    def _turn(self, ctx: SkillContext, p, margin: float) -> TurnReport:
+    def _turn(self, ctx: SkillContext, p) -> TurnReport:
         """Turn the held handle about the plan's spindle axis, from the commanded TCP pose,
-        force-guided, until it holds the hand back, the grip gives, a knob's moment reaches
-        `margin` of what the grip holds, or the turn limit is reached; what the sensors
-        showed (TurnReport). A rotation
+        force-guided, until it holds the hand back, the grip gives or the turn limit is
+        reached; what the sensors showed (TurnReport). A rotation
         centre estimated a few millimetres off puts the commanded arc beside the handle's
         own; held stiffly the hand would load the handle and overdrive it past its stop,
         compliant it follows the handle's arc."""
@@ -228,8 +206,6 @@ class Unlatch(Skill):
         stop_moment = STOP_FORCE_RISE * r_grip
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
-        grip_limited = ctx.hold == "contact" and ctx.handle_type == "knob"
-        at_limit = False
         for i in range(1, n + 1):
             ctrl.move_to(ctrl.ik(pose(pos[i] + offset, rot[i]), ctrl.q_cmd, base_weight=50.0,
                                  what=f"unlatch waypoint {i}"), min_time=TURN_SEG_TIME, settle=0.0)
@@ -253,9 +229,6 @@ class Unlatch(Skill):
                     (ctx.hold == "contact" and yielded > FINGER_YIELD):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
-            if grip_limited and moment > margin * grip_moment(ctx, foot, k):
-                at_limit = True
-                break
             if lag <= STOP_LAG:
                 followed = max(followed, i * limit / n - lag)
             f = sensors.wrist_force()
@@ -272,14 +245,7 @@ class Unlatch(Skill):
             ctx.log("unlatch", f"the hand gave way {1000 * np.linalg.norm(offset):.0f} mm to the handle's arc",
                     offset=offset.tolist())
         turned = abs(_turned_about(sensors.tcp_pose()[:3, :3], T0m[:3, :3], k))
-        report = TurnReport(turned, at_grip_limit=at_limit)
-        if at_limit:
-            # Held where it is: a command turning on would load the grip past its margin.
-            ctrl.q_cmd = sensors.joint_positions()
-            ctx.log("unlatch", f"the knob's moment {moment:.2f} N m reached {margin:.0%} of what the grip holds "
-                               f"after {math.degrees(turned):.1f} deg: the turn stops there",
-                    turned=turned, stop_felt=False, grip_limit=True)
-            return report
+        report = TurnReport(turned)
         if stopped is None:
             ctx.log("unlatch", f"turned to the limit, {math.degrees(turned):.1f} deg, no stop felt",
                     turned=turned, stop_felt=False)
