@@ -16,11 +16,12 @@ a knob's stop is a reading, not a proof: none of the robot's readings tells a kn
 against a weak spring from a grip sliding round a knob that stays (the wrist's moment about
 the spindle is the spring's in one case, the pads' sliding friction in the other); the
 test that follows decides. The turn's report says what was read (`TurnReport`). Then a
-small test pull
-(or push) along the door's opening direction: if the hand, measured by its encoders, gets
-most of the way, the door has given. If not, the hand turns back, grasps again and turns
-once more, LATCH_TRIES in all. The touch is watched over the pads during the turn: a
-handle moving over them by more than SLIP_DISTANCE is a slip, counted.
+small test pull (or push) along the door's opening direction: if the hand, measured by its
+encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
+the world (a hand sliding along a knob that stays moves as far as one holding a door that
+gives, but leaves its touch behind on the knob), the door has given. If not, the hand turns
+back, grasps again and turns once more, LATCH_TRIES in all. The touch is watched over the
+pads during the turn: a handle moving over them by more than SLIP_DISTANCE is a slip, counted.
 
 Frames world, metres, radians, newtons, seconds.
 """
@@ -34,7 +35,7 @@ import numpy as np
 from toolkit.planning import arcs
 from toolkit.robot import gripper
 from toolkit.priors import OPERATING_FORCE_MAX
-from toolkit.planning.contact_sensing import (contact_slip, door_gave, lever_angle_from_contacts,
+from toolkit.planning.contact_sensing import (contact_slip, door_gave, handle_moved, lever_angle_from_contacts,
                                               to_hand_frame)
 
 from ..failures import ExecutionFailure
@@ -287,26 +288,36 @@ class Unlatch(Skill):
         q_back = ctrl.q_cmd.copy()
         T0m = sensors.tcp_pose()
         p0 = T0m[:3, 3]
-        touch0 = to_hand_frame(T0m, sensors.finger_contact_points())
+        touch0w = sensors.finger_contact_points()
+        touch0 = to_hand_frame(T0m, touch0w)
         target = T.copy()
         target[:3, 3] += TEST_TRAVEL * d
         ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="test pull"), min_time=TEST_TIME, settle=0.2)
-        moved = float((sensors.tcp_pose()[:3, 3] - p0) @ d)
+        Tm = sensors.tcp_pose()
+        moved = float((Tm[:3, 3] - p0) @ d)
+        grasped = ctx.step("grasp") is not None
+        touch1w = sensors.finger_contact_points()
         # A hand that has let go of the handle, or pulled it through its fingers, moves
         # freely whatever the door does.
-        Tm = sensors.tcp_pose()
-        slip = contact_slip(touch0, to_hand_frame(Tm, sensors.finger_contact_points()), SLIP_FINGERS)
+        slip = contact_slip(touch0, to_hand_frame(Tm, touch1w), SLIP_FINGERS)
         # Under the constraint ablation the hand cannot slip; its pads' touch points still
         # shift as the fingers flex on the weld.
-        slipped = ctx.hold == "contact" and ctx.step("grasp") is not None and slip > SLIP_DISTANCE
-        holding = ctx.step("grasp") is None or (sensors.touching(1) and not slipped)
+        slipped = ctx.hold == "contact" and grasped and slip > SLIP_DISTANCE
+        holding = not grasped or (sensors.touching(1) and not slipped)
         if slipped:
             ctx.slips += 1
             ctx.log("slip", f"the handle slipped {1000 * min(slip, 1.0):.0f} mm over the pads in the test")
-        gave = door_gave(moved, TEST_TRAVEL) and holding
+        # The door gives where the handle went with the hand, as far as the touch on the
+        # pads shows: a hand sliding along a latched knob gets its way, the knob does not
+        # (a palm push touches no handle and has the hand's motion alone).
+        handle = handle_moved(touch0w, touch1w, d) if grasped and ctx.hold == "contact" else moved
+        gave = door_gave(moved, TEST_TRAVEL) and handle is not None and door_gave(handle, TEST_TRAVEL) and holding
+        handle_mm = "-" if handle is None else f"{1000 * handle:.0f}"
         ctx.log("unlatch", f"test {'pull' if swing.params['direction'] == 'pull' else 'push'}: "
-                           f"the hand moved {1000 * moved:.0f} of {1000 * TEST_TRAVEL:.0f} mm: "
-                           + ("the door gives" if gave else "the door holds"), moved=moved, gave=gave)
+                           f"the hand moved {1000 * moved:.0f} of {1000 * TEST_TRAVEL:.0f} mm, "
+                           f"the handle under its pads {handle_mm} mm: "
+                           + ("the door gives" if gave else "the door holds"), moved=moved, handle_moved=handle,
+                gave=gave)
         if not gave:
             ctrl.move_to(q_back, settle=0.1)
         return gave
