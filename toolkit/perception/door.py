@@ -205,13 +205,14 @@ class DoorDetector:
         filled = fill_holes(region)
         grown = dilate4(filled)
         h, w = valid.shape
-        rows = np.arange(0, h, self.edge_row_step)
-        up = np.repeat(np.repeat(grown, s, axis=0), s, axis=1)[:h, :w][rows]
-        sub = pts_img[rows]
+        step = self.edge_row_step
+        rows = np.arange(0, h, step)
+        up = np.repeat(grown[rows // s], s, axis=1)[:, :w]
+        sub = pts_img[::step]  # the rows `rows`, as views
         reach = boundary_window(noise.correlation_px, self.edge_median_px)
         height = plane_heights_rows(pts_img, valid, plane, rows, self.edge_smooth_rows, up,
                                     self.edge_median_px + self.edge_gap_px + 2 + reach)
-        v_all = valid[rows]
+        v_all = valid[::step]
         data_ends = (np.argmax(v_all, axis=1), w - 1 - np.argmax(v_all[:, ::-1], axis=1))
         first, last, bound_l, bound_r = self._leaf_runs(height, up & v_all, sub[..., 2], noise, up & ~v_all,
                                                         data_ends, v_all, reach)
@@ -334,28 +335,30 @@ class DoorDetector:
         rows = np.flatnonzero(allowed.any(axis=1))
         if len(rows) == 0:
             return first, last, bound_l, bound_r
-        known = np.isfinite(height)
-        height = np.where(known, height, 1.0)
         # Only the window of allowed pixels, padded by more than the filters reach: the
         # median and closing results inside it are those of the whole row.
         cols = np.flatnonzero(allowed.any(axis=0))
         pad = self.edge_median_px + self.edge_gap_px + 2 + reach
         c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
-        sub_h, sub_a = height[rows, c0:c1], allowed[rows, c0:c1]
+        # Consecutive rows (the usual case) as views of the window, others gathered.
+        at = slice(rows[0], rows[-1] + 1) if rows[-1] - rows[0] + 1 == len(rows) else rows
+        sub_h, sub_a = height[at, c0:c1], allowed[at, c0:c1]
+        known = np.isfinite(sub_h)
+        sub_h = np.where(known, sub_h, 1.0)
         smooth = row_median_filter(sub_h, self.edge_median_px)
-        threshold = run_threshold(None if depth is None else depth[rows, c0:c1], noise,
+        threshold = run_threshold(None if depth is None else depth[at, c0:c1], noise,
                                   self.edge_plane_threshold, self.edge_noise_k)
         on = sub_a & (np.abs(smooth) < threshold)
         if self.edge_gap_px > 0:
             on = row_binary_closing(on, self.edge_gap_px + 1) & sub_a | on
         ends = None if data_ends is None else (data_ends[0][rows] - c0, data_ends[1][rows] - c0)
-        f, l = longest_runs(on, None if holes is None else holes[rows, c0:c1], ends)
+        f, l = longest_runs(on, None if holes is None else holes[at, c0:c1], ends)
         found = l >= f
         first[rows[found]] = f[found] + c0
         last[rows[found]] = l[found] + c0
         if valid is not None and reach > 0:
-            seen = valid[rows, c0:c1] & known[rows, c0:c1]
-            bl, br = boundary_ends(smooth, seen, f, l, threshold, reach, self.edge_median_px, ~allowed[rows, c0:c1])
+            seen = valid[at, c0:c1] & known
+            bl, br = boundary_ends(smooth, seen, f, l, threshold, reach, self.edge_median_px, ~sub_a)
             bound_l[rows], bound_r[rows] = bl & found, br & found
         return first, last, bound_l, bound_r
 

@@ -50,9 +50,9 @@ def pixel_pitch(points_rows: np.ndarray) -> float:
     """The angle (rad) one pixel spans, 1/f of a pinhole camera, from rows of an organised
     scan's points (R, W, 3) (NaN where invalid): the median step of x/z between horizontally
     adjacent valid pixels. NaN when no two adjacent pixels are valid."""
-    p = np.asarray(points_rows, dtype=np.float64)
+    p = np.asarray(points_rows)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.diff(p[..., 0] / p[..., 2], axis=1)
+        s = np.diff(p[..., 0].astype(np.float64) / p[..., 2].astype(np.float64), axis=1)
     s = np.abs(s[np.isfinite(s)])
     return float(np.median(s)) if len(s) else float("nan")
 
@@ -116,23 +116,22 @@ def longest_runs(on: np.ndarray, passable: np.ndarray | None = None, data_ends: 
     data ends; a leaf in view has both its edges). (first (R,), last (R,)); last = first -
     1 = -1 for a row without a run."""
     on = np.asarray(on, dtype=bool)
-    ext = on if passable is None else on | np.asarray(passable, dtype=bool)
-    r = on.shape[0]
+    r, w = on.shape
     first = np.zeros(r, dtype=np.int64)
     last = np.full(r, -1, dtype=np.int64)
-    edges = np.diff(np.pad(ext, ((0, 0), (1, 1))).astype(np.int8), axis=1)
-    run_row, run_start = np.nonzero(edges == 1)
-    _, run_stop = np.nonzero(edges == -1)  # same row-major order: pairs with the starts
+    run_row, run_start, run_stop = _row_runs(on)
     if passable is not None:
-        # Only runs holding a True pixel count; their length is measured between those.
-        cum = np.concatenate([np.zeros((r, 1), np.int64), np.cumsum(on, axis=1)], axis=1)
-        has = cum[run_row, run_stop] > cum[run_row, run_start]
-        run_row, run_start, run_stop = run_row[has], run_start[has], run_stop[has]
-        # First True at or after the start, last True before the stop.
-        nxt = np.where(on, np.arange(on.shape[1]), on.shape[1])
-        nxt = np.minimum.accumulate(nxt[:, ::-1], axis=1)[:, ::-1]
-        prv = np.maximum.accumulate(np.where(on, np.arange(on.shape[1]), -1), axis=1)
-        run_start, run_stop = nxt[run_row, run_start], prv[run_row, run_stop - 1] + 1
+        # Runs of on | passable holding a True pixel, trimmed to their first and last True
+        # pixel: those of the runs of on inside them (keys row * (w + 1) + column, row-major).
+        ext_row, ext_start, ext_stop = _row_runs(on | np.asarray(passable, dtype=bool))
+        on_start_key = run_row * (w + 1) + run_start
+        on_stop_key = run_row * (w + 1) + run_stop
+        ext_start_key, ext_stop_key = ext_row * (w + 1) + ext_start, ext_row * (w + 1) + ext_stop
+        i = np.searchsorted(on_start_key, ext_start_key)
+        has = i < len(on_start_key)
+        has[has] = on_start_key[i[has]] < ext_stop_key[has]
+        j = np.searchsorted(on_stop_key, ext_stop_key[has], side="right") - 1
+        run_row, run_start, run_stop = ext_row[has], run_start[i[has]], run_stop[j]
     if len(run_row) == 0:
         return first, last
     length = run_stop - run_start
@@ -149,6 +148,17 @@ def longest_runs(on: np.ndarray, passable: np.ndarray | None = None, data_ends: 
     return first, last
 
 
+def _row_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The runs of True of each row of mask (R, W) bool, in row-major order: (row, first
+    column, column after the last) (M,) int64 each."""
+    r, w = mask.shape
+    p = np.zeros((r, w + 2), dtype=bool)
+    p[:, 1:w + 1] = mask
+    # Each row's changes alternate start, stop (the padding is False at both ends).
+    row, col = np.nonzero(p[:, 1:] != p[:, :-1])
+    return row[0::2], col[0::2], col[1::2]
+
+
 def vertical_mean_rows(image: np.ndarray, valid: np.ndarray, rows: np.ndarray, size: int) -> np.ndarray:
     """(len(rows), W) float32 the mean of image (H, W) over its valid (H, W) pixels in the
     `size` rows centred on each of rows (clipped at the image's top and bottom); NaN where a
@@ -156,7 +166,7 @@ def vertical_mean_rows(image: np.ndarray, valid: np.ndarray, rows: np.ndarray, s
     this averages a correlated depth noise (a stereo matcher's window) along them without
     moving them; size 1 returns the rows themselves."""
     v = np.asarray(valid, dtype=bool) & np.isfinite(image)
-    x = np.where(v, image, 0.0).astype(np.float32)
+    x = np.where(v, np.asarray(image, dtype=np.float32), np.float32(0.0))
     h, w = x.shape
     a = np.clip(np.asarray(rows) - (size - 1) // 2, 0, h)
     b = np.clip(np.asarray(rows) + size // 2 + 1, 0, h)
@@ -164,9 +174,11 @@ def vertical_mean_rows(image: np.ndarray, valid: np.ndarray, rows: np.ndarray, s
     np.cumsum(x, axis=0, out=cs[1:])
     cn = np.zeros((h + 1, w), np.int32)
     np.cumsum(v, axis=0, dtype=np.int32, out=cn[1:])
-    n = cn[b] - cn[a]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, (cs[b] - cs[a]) / n, np.float32(np.nan)).astype(np.float32)
+    n = (cn[b] - cn[a]).astype(np.float32)  # counts, exact in float32
+    total = cs[b] - cs[a]
+    # A float32 quotient is the float64 quotient of the same operands rounded to float32
+    # (double rounding is harmless for a division at twice the precision plus two bits).
+    return np.divide(total, n, out=np.full_like(total, np.nan), where=n > 0)
 
 
 def plane_heights_rows(points: np.ndarray, valid: np.ndarray, plane: np.ndarray, rows: np.ndarray, size: int,
@@ -224,7 +236,9 @@ def boundary_ends(height: np.ndarray, valid: np.ndarray, first: np.ndarray, last
     reached a pixel without a return is not used (its height is partly the filler's).
     other: (R, W) bool, valid pixels of another region than the leaf's (a colour change: a
     casing or wall of another colour), counted as off the plane; None: none."""
-    h = np.asarray(height, dtype=np.float64)
+    h = np.asarray(height)
+    if not np.issubdtype(h.dtype, np.floating):
+        h = h.astype(np.float64)
     v = np.asarray(valid, dtype=bool) & np.isfinite(h)
     rad = filter_px // 2
     if rad > 0:
@@ -232,17 +246,22 @@ def boundary_ends(height: np.ndarray, valid: np.ndarray, first: np.ndarray, last
         v = np.logical_and.reduce([p[:, i:i + v.shape[1]] for i in range(2 * rad + 1)])
         v &= np.asarray(valid, dtype=bool)
     r, w = v.shape
-    thr = np.broadcast_to(np.asarray(threshold, dtype=np.float64), h.shape)
-    off = v & (np.abs(np.where(v, h, 0.0)) > thr)
+    # The heights and thresholds compared in their own precision (exact: a float32 value
+    # converts exactly); a scalar threshold as a float64 one.
+    thr = np.asarray(threshold) if isinstance(threshold, np.ndarray) else np.float64(threshold)
+    with np.errstate(invalid="ignore"):
+        off = v & (np.abs(h) > thr)
     if other is not None:
         off |= v & np.asarray(other, dtype=bool)
-    # valid pixels at or beyond each column, from the left (for the right end) and the right
-    beyond_r = np.cumsum(v[:, ::-1], axis=1)[:, ::-1]
-    beyond_l = np.cumsum(v, axis=1)
+    # A valid pixel at or beyond a column: the row's first valid pixel is at or left of it
+    # (for the left end), its last at or right of it (for the right end).
+    any_v = v.any(axis=1)
+    first_v = np.where(any_v, np.argmax(v, axis=1), w)
+    last_v = np.where(any_v, w - 1 - np.argmax(v[:, ::-1], axis=1), -1)
     rows = np.arange(r)
     k = np.arange(1, window + 1)
     out = []
-    for end, step, farther in ((first, -1, beyond_l), (last, 1, beyond_r)):
+    for end, step in ((first, -1), (last, 1)):
         cols = end[:, None] + step * k[None, :]
         inside = (cols >= 0) & (cols < w)
         cc = np.clip(cols, 0, w - 1)
@@ -250,7 +269,7 @@ def boundary_ends(height: np.ndarray, valid: np.ndarray, first: np.ndarray, last
         n_in = inside.sum(axis=1)
         n_valid = vv.sum(axis=1)
         tail = cc[:, -1] + step
-        more = (tail >= 0) & (tail < w) & (farther[rows, np.clip(tail, 0, w - 1)] > 0)
+        more = (tail >= 0) & (tail < w) & ((first_v <= tail) if step < 0 else (last_v >= tail))
         with np.errstate(invalid="ignore", divide="ignore"):
             step_off = (n_valid > 0) & (oo.sum(axis=1) >= BOUNDARY_SHARE * n_valid)
             gap = (n_in > 0) & (n_in - n_valid >= BOUNDARY_SHARE * n_in) & more

@@ -147,7 +147,7 @@ def _median3(a, b, c):
 def row_median_filter(image: np.ndarray, size: int) -> np.ndarray:
     """Median over `size` horizontal neighbours of every pixel of a (H, W) finite image,
     edges repeated (scipy.ndimage.median_filter with size (1, size), mode "nearest").
-    Sizes 3 and 5 use a comparison network, other sizes a sorting network of its shifted copies,
+    Sizes 3, 4 and 5 use a comparison network, other sizes a sorting network of its shifted copies,
     several times faster than the generic rank filter on images of this kind."""
     image = np.asarray(image)
     if size <= 1:
@@ -156,6 +156,11 @@ def row_median_filter(image: np.ndarray, size: int) -> np.ndarray:
     p = np.pad(image, ((0, 0), (r, size - 1 - r)), mode="edge")
     w = image.shape[1]
     v = [p[:, i:i + w] for i in range(size)]
+    if size == 4:
+        # Element 2 of the sorted four, the second largest: the larger of the two pairs'
+        # minima and the smaller of their maxima.
+        lo = np.maximum(np.minimum(v[0], v[1]), np.minimum(v[2], v[3]))
+        return np.maximum(lo, np.minimum(np.maximum(v[0], v[1]), np.maximum(v[2], v[3])))
     if size not in (3, 5):
         # ndimage's rank filter, element size // 2 of each window in order, by an odd-even
         # transposition sort of the shifted copies (exact: minima and maxima, no arithmetic).
