@@ -38,6 +38,21 @@ def _pairs_within(features: np.ndarray, groups, a, b) -> np.ndarray:
     return ok
 
 
+def pixel_pairs_within(features: np.ndarray, groups, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """_pairs_within for pixel pairs given by flat indices a, b (M,) into the (H, W) image of
+    features (C, H, W): np.take of the flattened channels, a few times faster than indexing
+    with (row, column) arrays."""
+    flat = features.reshape(features.shape[0], -1)
+    ok = None
+    for channels, thr2 in groups:
+        sub = flat[channels]
+        d = np.take(sub, a, axis=1) - np.take(sub, b, axis=1)
+        np.multiply(d, d, out=d)
+        m = d.sum(axis=0) <= thr2
+        ok = m if ok is None else ok & m
+    return ok
+
+
 def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
                               connectivity: int = 8) -> tuple[np.ndarray, int]:
     """Connected components of the valid pixels of an image, two neighbouring pixels being
@@ -67,21 +82,45 @@ def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
             c0, c1 = max(0, -dc), min(w, w - dc)
             la, lb = lab[:-1, c0:c1], lab[1:, c0 + dc:c1 + dc]
             r, c = np.nonzero((la >= 0) & (lb >= 0) & (la != lb))
-            keep = _pairs_within(features, groups, (r, c + c0), (r + 1, c + c0 + dc))
+            at = r * w + c + c0
+            keep = pixel_pairs_within(features, groups, at, at + w + dc)
             src.append(la[r[keep], c[keep]])
             dst.append(lb[r[keep], c[keep]])
         src, dst = np.concatenate(src), np.concatenate(dst)
         if len(src):
-            merged = components_from_pairs(n4, src, dst)
-            # Renumber by the smallest 4-component label, i.e. by first pixel.
-            first = np.full(merged.max() + 1, n4, dtype=np.int64)
-            np.minimum.at(first, merged, np.arange(n4))
-            rank = np.empty_like(first)
-            rank[np.argsort(first)] = np.arange(len(first))
-            table = rank[merged]
+            # Renumber by the smallest 4-component label, i.e. by first pixel: the components'
+            # smallest members are their roots, in increasing order.
+            smallest = smallest_members(n4, src, dst)
+            root = smallest == np.arange(n4)
+            table = (np.cumsum(root) - 1)[smallest]
             lab = np.where(lab >= 0, table.astype(np.int32)[np.maximum(lab, 0)], np.int32(-1))
-            return lab, len(first)
+            return lab, int(np.count_nonzero(root))
     return lab, n4
+
+
+def smallest_members(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) the smallest node of each node's connected component in the undirected graph
+    with edges (a, b) (M,): union by the smaller root and pointer jumping, all edges at once.
+    On the few hundred edges between an image's 4-components this is a fraction of the
+    cost of a sparse graph's connected_components."""
+    parent = np.arange(n)
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    while True:
+        ra, rb = parent[a], parent[b]
+        differ = ra != rb
+        if not differ.any():
+            return parent
+        ra, rb = ra[differ], rb[differ]
+        low = np.minimum(ra, rb)
+        # Hook each root reached onto the smallest root it is joined with (parents only
+        # decrease and stay in the component), then point every node at its root.
+        np.minimum.at(parent, ra, low)
+        np.minimum.at(parent, rb, low)
+        while True:
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt
 
 
 def organized_features(points_img: np.ndarray, colors_img: np.ndarray | None = None) -> np.ndarray:

@@ -67,6 +67,13 @@ def _segment_sums(seg: np.ndarray, n_seg: int, colors: np.ndarray) -> tuple[np.n
     return sizes, sums
 
 
+def _lexsort2(minor: np.ndarray, major: np.ndarray) -> np.ndarray:
+    """np.lexsort((minor, major)) (stable: ties keep their order) as two stable argsorts,
+    the second on integers, several times faster than lexsort on these arrays."""
+    order = np.argsort(minor, kind="stable")
+    return order[np.argsort(major[order], kind="stable")]
+
+
 def _segment_neighbors(n_seg: int, src: np.ndarray, dst: np.ndarray, dist: np.ndarray,
                        max_neighbors: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """From point-pair candidates (segment of a, segment of b, |a - b|), each segment's
@@ -77,11 +84,12 @@ def _segment_neighbors(n_seg: int, src: np.ndarray, dst: np.ndarray, dist: np.nd
         return src, dst, dist.astype(np.float64)
     # One integer key per (src, dst): the same order as sorting by src then dst, one sort key fewer.
     pair = src.astype(np.int64) * n_seg + dst
-    order = np.lexsort((dist, pair))
-    src, dst, dist, pair = src[order], dst[order], dist[order], pair[order]
-    first = np.r_[True, pair[1:] != pair[:-1]]
-    src, dst, dist = src[first], dst[first], dist[first]  # min distance per (src, dst)
-    order = np.lexsort((dist, src))
+    order = np.argsort(pair)
+    starts = np.flatnonzero(np.r_[True, pair[order[1:]] != pair[order[:-1]]])
+    # min distance per (src, dst), NaN only when all are (as a sort puts NaN last)
+    dist = np.fmin.reduceat(dist[order], starts)
+    src, dst = src[order[starts]], dst[order[starts]]
+    order = _lexsort2(dist, src)
     src, dst, dist = src[order], dst[order], dist[order]
     start = np.r_[0, np.flatnonzero(src[1:] != src[:-1]) + 1]
     rank = np.arange(len(src)) - np.repeat(start, np.diff(np.r_[start, len(src)]))
@@ -122,7 +130,7 @@ class _Absorption:
         seg_region = region[nb_dst]
         # lexsort is stable: within a region, equal distances keep PCL's order (the entries'
         # order from _segment_neighbors, in which the candidate lists are scanned).
-        order = np.lexsort((nb_dist, own))
+        order = _lexsort2(nb_dist, own)
         own, seg_region = own[order], seg_region[order]
         self.reg = seg_region.tolist()
         self.dist = nb_dist[order].tolist()
@@ -172,18 +180,43 @@ def _absorb_and_assemble(region, n_reg, seg_sizes, nb_src, nb_dst, nb_dist,
     if len(small):
         state = _Absorption(region, n_reg, nb_src, nb_dst, nb_dist)
         sizes = reg_sizes.tolist()
-        for r in small.tolist():
-            if sizes[r] >= min_cluster_size:
+        _absorb_small(state, small.tolist(), sizes, min_cluster_size)
+        reg_sizes = np.asarray(sizes, dtype=np.int64)
+        region = state.current(region)
+    return _assemble(reg_sizes, min_cluster_size, max_cluster_size)[region]
+
+
+def _absorb_small(state: _Absorption, small: list, sizes: list, min_cluster_size: int) -> None:
+    """Step 3's pass over the small regions in order: each still under min_cluster_size moves
+    into the region of its nearest candidate (state.nearest, then state.absorb, sizes (R,)
+    updated in place). The two methods' steps written out in one loop: most regions are a
+    single segment that never absorbed another, and the calls would cost more than the steps."""
+    owner, ptr, stop, reg, dist, members = state.owner, state.ptr, state.stop, state.reg, state.dist, state.members
+    for r in small:
+        if sizes[r] >= min_cluster_size:
+            continue
+        own = members.get(r)
+        if own is None:  # r holds itself alone: its own list, up to the first entry outside
+            p, end = ptr[r], stop[r]
+            while p < end and owner[reg[p]] == r:
+                p += 1
+            ptr[r] = p
+            if p == end:
                 continue
+            target = owner[reg[p]]
+            owner[r] = target
+            held = members.get(target)
+            if held is None:
+                members[target] = [target, r]
+            else:
+                held.append(r)
+        else:
             target = state.nearest(r)
             if target is None:
                 continue
             state.absorb(r, target)
-            sizes[target] += sizes[r]
-            sizes[r] = 0
-        reg_sizes = np.asarray(sizes, dtype=np.int64)
-        region = state.current(region)
-    return _assemble(reg_sizes, min_cluster_size, max_cluster_size)[region]
+        sizes[target] += sizes[r]
+        sizes[r] = 0
 
 
 def _assemble(reg_sizes, min_cluster_size, max_cluster_size) -> np.ndarray:
@@ -327,11 +360,13 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
         return seg_img
     # Point pairs between different segments, both directions, for merging and absorption.
     src, dst, dist = [], [], []
+    xyz = features[:3].reshape(3, -1)
     for dr, dc in (_HALF_8 if connectivity == 8 else _HALF_4):
         c0, c1 = max(0, -dc), min(w, w - dc)
         la, lb = seg_img[:h - dr, c0:c1], seg_img[dr:, c0 + dc:c1 + dc]
         r, c = np.nonzero((la >= 0) & (lb >= 0) & (la != lb))
-        d = features[:3, r, c + c0] - features[:3, r + dr, c + c0 + dc]
+        at = r * w + c + c0
+        d = np.take(xyz, at, axis=1) - np.take(xyz, at + dr * w + dc, axis=1)
         d = np.sqrt((d * d).sum(axis=0)).astype(np.float64)
         src += [la[r, c], lb[r, c]]
         dst += [lb[r, c], la[r, c]]
