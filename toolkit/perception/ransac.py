@@ -111,8 +111,12 @@ def count_plane_inliers(points: np.ndarray, planes: np.ndarray, distance_thresho
     counts = np.zeros(len(planes), dtype=np.int64)
     normals, d = planes[:, :3].T, planes[:, 3]
     for start in range(0, len(points), _BLOCK):
-        dist = points[start:start + _BLOCK] @ normals + d
-        counts += (np.abs(dist) < distance_threshold).sum(axis=0)
+        dist = points[start:start + _BLOCK] @ normals
+        dist += d
+        np.abs(dist, out=dist)
+        # Counted along rows of the transposed mask: a column sum of a (block, B) array with
+        # few columns is several times slower.
+        counts += np.count_nonzero((dist < distance_threshold).T.copy(), axis=1)
     return counts
 
 
