@@ -296,7 +296,8 @@ class DoorDetector:
         if colors is None:
             near = np.ones(n, dtype=bool)
         else:
-            rgb = colors[ok].astype(np.float64)
+            # Sums of 8-bit values, exact in float64 in any order: bincount converts them itself.
+            rgb = colors[ok]
             mean = np.stack([np.bincount(lab, rgb[:, k], minlength=n) for k in range(3)], axis=1) / np.maximum(counts, 1)[:, None]
             near = np.linalg.norm(mean - mean[door_label], axis=1) < self.region_color_threshold
         cand = np.flatnonzero(big & near)

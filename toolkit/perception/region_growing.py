@@ -347,10 +347,12 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
     """
     colors_img = np.asarray(colors_img)
     points_img = np.asarray(points_img, dtype=np.float64)
-    valid = np.asarray(valid, dtype=bool) & np.isfinite(points_img).all(axis=2)
+    valid = np.asarray(valid, dtype=bool)
     h, w = valid.shape
     if colors_img.shape != (h, w, 3) or points_img.shape != (h, w, 3):
         raise InputError("region_growing_rgb_organized needs colors_img, points_img (H, W, 3), valid (H, W)")
+    # The three coordinate planes tested one by one: several times faster than all(axis=2).
+    valid = valid & np.isfinite(points_img[..., 0]) & np.isfinite(points_img[..., 1]) & np.isfinite(points_img[..., 2])
     gate = distance_threshold if neighbor_distance_gate is None else neighbor_distance_gate
     features = organized_features(points_img, colors_img)
     seg_img, n_seg = grid_connected_components(
