@@ -93,7 +93,13 @@ def _finite_float(text: str) -> float:
     return v
 
 
+# Built once: json.loads with these hooks builds a decoder per call, a third of a record's parsing.
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant, parse_float=_finite_float)
+
+
 def parse_record(line: str) -> Any:
     """The JSON value of one line; ValueError for text that is not strict JSON (NaN, Infinity and
     numbers beyond a float are refused: the contract has null for an unknown value)."""
-    return json.loads(line, parse_constant=_reject_constant, parse_float=_finite_float)
+    if line.startswith("\ufeff"):  # json.loads' own message for a byte-order mark
+        return json.loads(line, parse_constant=_reject_constant, parse_float=_finite_float)
+    return _DECODER.decode(line)

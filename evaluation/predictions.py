@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -80,9 +81,15 @@ def resolve_scan(key: str, aliases: Mapping[str, str]) -> str | None:
     path, sep, view = key.rpartition("#")
     if sep and "@" in path:  # a ROS bag's frame, BAG@TOPIC#INDEX: the bag by its name
         bag, _, topic = path.rpartition("@")
-        return aliases.get(f"{Path(bag).name}@{topic}#{view}")
-    short = f"{Path(path).name}#{view}" if sep else Path(key).name
+        return aliases.get(f"{_file_name(bag)}@{topic}#{view}")
+    short = f"{_file_name(path)}#{view}" if sep else _file_name(key)
     return aliases.get(short)
+
+
+def _file_name(path: str) -> str:
+    """Path(path).name, without building a Path for the common case (a last part that is a name)."""
+    name = os.path.basename(path)
+    return name if name not in ("", ".") else Path(path).name
 
 
 def read_predictions(path: str | Path, aliases: Mapping[str, str], frames: Mapping[str, str]) -> Predictions:
@@ -152,16 +159,36 @@ def _short(e: Exception) -> str:
 # --- ground truth from the manifest ----------------------------------------------------------------
 
 def _gt_value(v: Any) -> Any:
+    t = type(v)
+    # The common types first: a manifest holds hundreds of thousands of these values.
+    if t is str:
+        return _json_or_text(v) if v[:1] in "[{" else v
+    if t is float:
+        return None if math.isnan(v) else v
     if isinstance(v, float) and math.isnan(v):
         return None
     if isinstance(v, str) and v[:1] in "[{":
-        try:
-            return json.loads(v)
-        except ValueError:
-            return v
+        return _json_or_text(v)
     if hasattr(v, "item"):
         return v.item()
     return v
+
+
+_SCAN = json.JSONDecoder().scan_once  # what json.loads runs, without its per-call set-up
+
+
+def _json_or_text(v: str) -> Any:
+    """json.loads(v), or v itself when it is not JSON."""
+    try:
+        value, end = _SCAN(v, 0)
+        if end == len(v):
+            return value
+    except (StopIteration, ValueError):
+        pass
+    try:  # trailing whitespace, or not JSON: json.loads decides
+        return json.loads(v)
+    except ValueError:
+        return v
 
 
 def manifest_ground_truth(manifest: pd.DataFrame) -> dict[str, dict]:
@@ -171,17 +198,17 @@ def manifest_ground_truth(manifest: pd.DataFrame) -> dict[str, dict]:
     if not cols:
         return {}
     keys = [c[3:] for c in cols]
-    out = {}
-    for sid, values in zip(manifest["scan_id"], manifest[cols].itertuples(index=False, name=None)):
-        out[str(sid)] = {k: _gt_value(v) for k, v in zip(keys, values)}
-    return out
+    # Column by column (iterating a Series gives the values a row tuple would), then the records.
+    values = [[_gt_value(v) for v in manifest[c].tolist()] for c in cols]
+    return {str(sid): dict(zip(keys, row)) for sid, row in zip(manifest["scan_id"].tolist(), zip(*values))}
 
 
 def dataset_scans(root: Path) -> tuple[dict[str, dict], dict[str, dict]]:
     """({scan_id: {"file", "view"}} of every scan of the dataset, whatever its split,
     {scan_id: ground truth}) from its manifest."""
     m = read_manifest(root)
-    scans = {str(s): {"file": f, "view": int(v)} for s, f, v in zip(m["scan_id"], m["file"], m["view"])}
+    scans = {str(s): {"file": f, "view": int(v)}
+             for s, f, v in zip(m["scan_id"].tolist(), m["file"].tolist(), m["view"].tolist())}
     return scans, manifest_ground_truth(m)
 
 

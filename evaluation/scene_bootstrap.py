@@ -87,6 +87,21 @@ class SceneResampler:
         blocks = self.counts(max(1, _BLOCK_ELEMENTS // max(self.n_scenes, 1)))
         return self._percentiles([np.asarray(stat(c @ per_scene), dtype=float) for c in blocks])
 
+    def _integer_mean_interval(self, xo: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
+        """scene_interval(_mean_of_sums, [xo, 1], ok) for integers xo (|xo| < 2**31) of the scans
+        ok: the same resample sums, taken in integers, which the float products hold exactly."""
+        if self.n_scenes == 0 or not ok.any():
+            return math.nan, math.nan
+        inv = self._scan_scenes(ok)
+        value = np.bincount(inv, weights=xo, minlength=self.n_scenes).astype(np.int64)
+        count = np.bincount(inv, minlength=self.n_scenes).astype(np.int64)
+        pos, neg = np.maximum(value, 0), np.maximum(-value, 0)
+        parts = []
+        for c in self.counts(max(1, _BLOCK_ELEMENTS // max(self.n_scenes, 1))):
+            sums = np.column_stack([_count_sums(c, pos) - _count_sums(c, neg), _count_sums(c, count)])
+            parts.append(np.asarray(_mean_of_sums(sums.astype(np.float64)), dtype=float))
+        return self._percentiles(parts)
+
     def _percentiles(self, parts: list[np.ndarray]) -> tuple[float, float]:
         stats = np.concatenate(parts)
         stats = stats[np.isfinite(stats)]
@@ -102,8 +117,9 @@ class SceneResampler:
         ok = np.isfinite(x)
         xo = x[ok]
         if np.all(xo == np.round(xo)) and (xo.size == 0 or np.abs(xo).max() < 2**31):
-            # Integer values (hits, paired hit differences): per-scene sums give the same sums exactly.
-            return self.scene_interval(_mean_of_sums, np.column_stack([xo, np.ones(xo.size)]), ok)
+            # Integer values (hits, paired hit differences): per-scene sums give the same sums exactly,
+            # and so do integer products of the draws with them (no float copy of every draw block).
+            return self._integer_mean_interval(xo.astype(np.int64), ok)
         return self.interval(lambda w: _weighted_mean(w, xo), ok)
 
     def median_ci(self, values) -> tuple[float, float]:

@@ -19,6 +19,7 @@ import pandas as pd
 
 from . import metrics
 from .calibration import calibration_summary
+from .contract import Recognition
 from .metrics import SceneResampler, entry
 from .schema import (NOISE_SOURCES, PRIMARY_ERRORS, STATUSES, TIMING_TOTAL, UNKNOWN_SENSOR,
                      prediction_labels)
@@ -74,6 +75,10 @@ def _noise_record(obj: Any) -> Mapping | None:
         if not isinstance(nm, Mapping):
             nm = {"source": getattr(nm, "source", None), "sigma_1_5m": getattr(nm, "sigma_1_5m", None)}
         return nm
+    if getattr(type(obj), "to_json", None) is Recognition.to_json:
+        # Its record's noise_model is the attribute just found to be None: no model, and no need
+        # to build the whole record to learn it.
+        return None
     if hasattr(obj, "to_json"):
         try:
             nm = obj.to_json("").get("noise_model")

@@ -88,19 +88,23 @@ def dataset_units(root: Path, splits: tuple[str, ...], done: set[str]) -> tuple[
     m = read_manifest(root, splits)
     numeric = {c for c in m.columns if pd.api.types.is_numeric_dtype(m[c]) or pd.api.types.is_bool_dtype(m[c])}
     units = []
-    # Rows as dicts once, in (file, view) order: per-group DataFrame.to_dict costs ~20 ms a scene file.
+    # Column by column in (file, view) order, each value made a plain scalar once (scene_parameters
+    # row by row costs more than reading the manifest): the rows' own fields, then the parameters.
+    m = m.sort_values(["file", "view"], kind="stable")
+    own = {c: m[c].tolist() for c in ("scan_id", "split", "view", "file")}
+    own.update({c: m[c].tolist() if c in m.columns else [None] * len(m) for c in ("scene_id", "substyle", "handle_type")})
+    names = [c for c in m.columns if c not in _OWN and not c.startswith("gt.") and (c in numeric or c in _STRING_SCENE)]
+    params = zip(*[[_py(v) for v in m[c].tolist()] for c in names]) if names else [()] * len(m)
     by_file: dict[str, list[dict]] = {}
-    for r in m.sort_values(["file", "view"], kind="stable").to_dict("records"):
-        by_file.setdefault(r["file"], []).append(r)
-    for file, rows in by_file.items():
-        scans = []
-        for r in rows:
-            if r["scan_id"] in done:
-                continue
-            meta = {"scan_id": r["scan_id"], "scene_id": r.get("scene_id"), "split": r["split"],
-                    "substyle": r.get("substyle"), "gt_type": r.get("handle_type"), "view": int(r["view"])}
-            meta["params"] = scene_parameters(r, numeric)
-            scans.append(meta)
+    for i, p in enumerate(params):
+        sid = own["scan_id"][i]
+        scans = by_file.setdefault(own["file"][i], [])
+        if sid in done:
+            continue
+        scans.append({"scan_id": sid, "scene_id": own["scene_id"][i], "split": own["split"][i],
+                      "substyle": own["substyle"][i], "gt_type": own["handle_type"][i],
+                      "view": int(own["view"][i]), "params": dict(zip(names, p))})
+    for file, scans in by_file.items():
         if scans:
             units.append(Unit("mcap", str(join(root, file)), tuple(scans)))
     return units, len(m)

@@ -3,6 +3,7 @@ measured before classification), the Recognition (the result of one scan) and th
 (what a replaceable recogniser is given for one scan)."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
@@ -114,12 +115,17 @@ class Recognition:
     @classmethod
     def from_record(cls, record: Mapping[str, Any]) -> "Recognition":
         """The Recognition of a JSON record (keys beyond the contract's are ignored)."""
-        names = {f.name for f in fields(cls)}
+        names = _field_names(cls)
         kw = {k: v for k, v in record.items() if k in names}
         kw["timing_ms"] = dict(record.get("timing_ms") or {})
         kw["rules"] = dict(record.get("rules") or {})
         kw["missing"] = list(record.get("missing") or [])
         return cls(**kw)
+
+
+@functools.lru_cache(maxsize=None)
+def _field_names(cls: type) -> frozenset[str]:
+    return frozenset(f.name for f in fields(cls))
 
 
 def _jsonable(v: Any) -> Any:
