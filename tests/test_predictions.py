@@ -217,3 +217,28 @@ def test_the_schema_holds_the_records_the_pipeline_writes():
         assert contract.record_problem(json.loads(json.dumps(rec))) is None, rec
     rec = contract.Recognition.from_record(pipeline_record(ok, "x", "camera_optical"))
     assert rec.rules["paper"]["grasp_point"] == [0.1, 0.2, 1.5] and rec.grasp_point == [0.15, 0.2, 1.5]
+
+
+def test_manifest_ground_truth_reads_each_kind_of_value():
+    m = pd.DataFrame({"scan_id": ["a_v00", "b_v00"], "gt.grasp_point": ["[0.5, -0.25, 1.0]", "[1e-3, 0, 2]"],
+                      "gt.rotation_center": ["[1, 2, 3] ", None], "gt.length": [0.125, float("nan")],
+                      "gt.note": ["[not json", "{}"], "gt.view": np.array([3, 4], dtype=np.int64)})
+    gts = predictions.manifest_ground_truth(m)
+    assert gts == {"a_v00": {"grasp_point": [0.5, -0.25, 1.0], "rotation_center": [1, 2, 3], "length": 0.125,
+                             "note": "[not json", "view": 3},
+                   "b_v00": {"grasp_point": [0.001, 0, 2], "rotation_center": None, "length": None, "note": {},
+                             "view": 4}}
+    assert type(gts["a_v00"]["view"]) is int
+
+
+@pytest.mark.parametrize("key", ["/d/s1.mcap#2", "d/./s1.mcap#2", "s1.mcap/.#2", "d//s1.mcap#2", "s1.mcap/#2",
+                                 "/#2", "#2", ".#2", "../s1.mcap#2"])
+def test_a_scan_path_is_matched_by_its_file_name_as_pathlib_reads_it(key):
+    path, _, view = key.rpartition("#")
+    aliases = {f"{Path(path).name}#{view}": "hit"}
+    assert predictions.resolve_scan(key, aliases) == "hit"
+
+
+def test_a_byte_order_mark_is_named_as_json_names_it():
+    with pytest.raises(ValueError, match="BOM"):
+        contract.parse_record("\ufeff" + json.dumps({"scan": "a", "frame": "camera_optical", "status": "no_door"}))

@@ -61,3 +61,13 @@ def test_macro_f1_from_scene_sums_equals_the_scan_weights():
     by_scan = r.interval(lambda w: weighted_macro_f1(w, t, p, labels, present_only=True))
     by_scene = r.scene_interval(lambda s: macro_f1_of_sums(s, present_only=True), macro_f1_columns(t, p, labels))
     assert by_scene == by_scan
+
+
+def test_mean_interval_of_signed_integers_equals_the_expanded_loop():
+    # Paired hit differences (-1, 0, 1) and counts up to 3: the integer sums' path, negatives included.
+    rng = np.random.default_rng(11)
+    scenes = np.repeat([f"s{i:03d}" for i in range(35)], rng.integers(1, 4, 35))
+    d = rng.integers(-1, 2, scenes.size).astype(float) * rng.integers(1, 4, scenes.size)
+    d[rng.uniform(size=d.size) < 0.1] = np.nan
+    r = SceneResampler(scenes, n_resamples=300, seed=4)
+    assert r.mean_ci(d) == _loop_interval(r, d, np.mean)
