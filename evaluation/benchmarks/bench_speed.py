@@ -68,10 +68,13 @@ def load_baseline(repo: str, tmp: str):
     dst = Path(tmp) / BASELINE_PACKAGE
     shutil.copytree(Path(repo) / "toolkit", dst)
     pattern = re.compile(r"^(\s*)(from|import) toolkit\b", re.M)
+    # Its shipped files (default config, library) by its own package name, not the current one's.
+    resource = 'resources.files("toolkit")'
     for f in dst.rglob("*.py"):
         text = f.read_text()
-        if pattern.search(text):
-            f.write_text(pattern.sub(rf"\1\2 {BASELINE_PACKAGE}", text))
+        if pattern.search(text) or resource in text:
+            text = pattern.sub(rf"\1\2 {BASELINE_PACKAGE}", text)
+            f.write_text(text.replace(resource, f'resources.files("{BASELINE_PACKAGE}")'))
     sys.path.insert(0, tmp)
     return importlib.import_module(f"{BASELINE_PACKAGE}.recognition.pipeline")
 
