@@ -58,7 +58,7 @@ handle:
   edge_margin: 0.01            # candidates this close to a door edge are dropped (m)
   min_peak_height: 0.025       # the handle cluster must reach this standoff (m)
   noise_k: 2.5                 # organised scans: proud only above noise_k x the sensor's depth noise at that range
-  noise_k_weak: 1.5            # pieces seeded above noise_k grow over pixels above this many sigma (hysteresis)
+  noise_k_weak: 1.5            # a candidate failing only its raised border is retried with the pixels joined to it above this many sigma (hysteresis)
   max_vertical_extent: 1.3     # longer components are casing, not handles (m)
   max_horizontal_extent: 1.0   # (m); a push bar spans at most ~0.9 m
   max_width: 0.15              # wider across its length (in the door plane) is an object, not a handle (m)

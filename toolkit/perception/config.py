@@ -63,7 +63,7 @@ class HandleStageConfig(StrictModel):
     edge_margin: float = Field(0.01, ge=0)
     min_peak_height: float = Field(0.025, ge=0)
     noise_k: float = Field(2.5, ge=0)
-    noise_k_weak: float | None = Field(1.5, ge=0)  # hysteresis floor (σ) a seeded piece grows over
+    noise_k_weak: float | None = Field(1.5, ge=0)  # σ: weak floor a candidate failing its raised border is retried over
     max_vertical_extent: float = Field(prior("pull_handle.max_length"), gt=0)
     max_horizontal_extent: float = Field(prior("push_bar.max_length"), gt=0)
     max_width: float = Field(prior("handle.max_width"), gt=0)

@@ -49,6 +49,15 @@ def _grow8(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def _pieces(mask: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(H, W) int labels of the 8-connected pieces of mask (H, W) bool, 0 elsewhere. Pixels
+    without a return (valid False: the sensor's dropout on a dark or glancing grip) bridge the
+    pixels of mask either side of them, but carry no label themselves."""
+    pieces, _ = ndimage.label(mask | (_grow8(mask) & ~valid), structure=np.ones((3, 3), bool))
+    pieces[~mask] = 0
+    return pieces
+
+
 class NoHandleError(DoorkitError):
     """Nothing handle-like stands out of the door."""
 
@@ -221,12 +230,8 @@ class HandleExtractor:
         # the sensor, so the door's isolated noise pixels are left to the size filter.
         # Plain 8-connected pieces first (cheap), the 3-D gated clustering only inside the
         # bounding box of each piece large enough to matter.
-        # Pixels without a return (the sensor's dropout on a dark or glancing grip) bridge
-        # the proud pixels either side of them: the pieces are labelled through the empty
-        # pixels next to the band, and sized and kept by their band pixels only.
-        eight = np.ones((3, 3), bool)
-        pieces, _ = ndimage.label(band | (_grow8(band) & ~valid), structure=eight)
-        pieces[~band] = 0
+        # Pieces are sized and kept by their band pixels only (_pieces).
+        pieces = _pieces(band, valid)
         sizes = np.bincount(pieces.ravel())
         sizes[0] = 0
         # Renumber the large pieces 1..k (the rest 0) so find_objects lists only those.
@@ -266,20 +271,26 @@ class HandleExtractor:
 
     def _regrow(self, band, valid, r, c, z, hr, low, noise: NoiseModel | None):
         """regrow((rows, cols)) -> (rows, cols) | None: the cluster with every pixel joined to it
-        (8-connected, through pixels without a return as the pieces are) above the weak floor;
-        None when that adds nothing. None instead of the function when the weak floor is no
-        lower than the noise floor anywhere (no noise model, or its floor is min_height)."""
+        (the pieces of _pieces) above the weak floor; None when that adds nothing or the weak
+        floor is the noise floor everywhere (both at min_height). None instead of the function
+        without a noise model or weak floor. The weak floor is evaluated and its pieces labelled
+        on the first call only: most scans never ask."""
         if self.noise_k_weak is None or noise is None or not low.any():
             return None
-        weak = hr < self.noise_floor(z, noise, self.noise_k_weak)
-        if np.array_equal(weak, low):
-            return None
-        above = band.copy()
-        above[r[weak], c[weak]] = False
-        pieces, _ = ndimage.label(above | (_grow8(above) & ~valid), structure=np.ones((3, 3), bool))
-        pieces[~above] = 0
+        weak_pieces = []  # [labels, or None where the weak floor is the noise floor]
 
         def regrow(rc):
+            if not weak_pieces:
+                weak = hr < self.noise_floor(z, noise, self.noise_k_weak)
+                above = None
+                if not np.array_equal(weak, low):
+                    # (r, c) are the band's pixels: the caller clears band's low ones after this.
+                    above = np.zeros(band.shape, bool)
+                    above[r[~weak], c[~weak]] = True
+                weak_pieces.append(None if above is None else _pieces(above, valid))
+            pieces = weak_pieces[0]
+            if pieces is None:
+                return None
             labs = np.unique(pieces[rc])
             labs = labs[labs > 0]
             if len(labs) == 0:
