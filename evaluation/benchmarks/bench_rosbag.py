@@ -1,6 +1,7 @@
 """Reading rate and memory of ROS bag input: N organised 640 x 480 PointCloud2 messages.
 
 Run: .venv/bin/python -m evaluation.benchmarks.bench_rosbag [--n 1000] [--storage mcap|sqlite3]
+        [--baseline REPO_DIR]
 
 Writes a rosbag2 of N messages (x y z FLOAT32 and packed rgb, 16 bytes a point, 4.9 MB a
 message, about one pixel in ten without a return) into a temporary folder under the system's
@@ -14,10 +15,18 @@ loaded whole would need N x 4.9 MB). The target is >= 100 messages/s for BagRead
 Last, the decoding alone (ros_messages.cloud_points of one message in memory) as a median of
 CPU time and as a multiple of copying the message's data once in the same process (both timed
 in turn), a ratio that holds on a busy machine better than the rates do.
+
+--baseline REPO_DIR: a checkout of the repository at another commit (`git archive` of it);
+its BagReader (imported as bench_speed's baseline package) then reads the same bag beside the
+current one, message by message in turn (which of the two reads a message first alternates,
+so that neither finds the other's bytes in the cache more often), and the median CPU time a
+message of each, their ratio and the identity of every frame (name, stamps, frame, and the
+points, colours and pixel indices bit for bit) are printed.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import resource
 import tempfile
@@ -30,6 +39,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from toolkit.io import ros_messages as rm
 from toolkit.io import rosbag_mcap
+from evaluation.benchmarks.bench_speed import BASELINE_PACKAGE, load_baseline
 from toolkit.io.rosbag_read import BagReader
 
 H, W = 480, 640
@@ -64,6 +74,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1000, help="messages in the bag (default 1000)")
     parser.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
+    parser.add_argument("--baseline", default=None, help="a checkout of the repository to compare with")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory(prefix="bench-rosbag-") as tmp:
@@ -82,6 +93,7 @@ def main() -> None:
             points += len(fr.cloud)
         rate, cpu = n / (time.perf_counter() - t), (time.process_time() - c) / max(n, 1)
         growth = maxrss_mb() - before
+        paired = paired_frames(bag, args.baseline, tmp) if args.baseline else None
     print(f"temporary folder {tmp} removed: {not Path(tmp).exists()}")
     # CPU seconds per message are printed beside the rates: on a shared machine the wall-clock
     # rate measures the other jobs, the CPU time the reader (its inverse is the rate one free
@@ -93,12 +105,55 @@ def main() -> None:
           f"{rate / raw_rate:.2f} of rosbags' raw loop; "
           f"{1e3 * cpu:.1f} ms CPU a message = {1 / cpu:.0f} messages/s on one free core; target >= 100")
     print(f"peak resident memory growth while reading: {growth:.0f} MB (one message is {H * W * 16 / 1e6:.1f} MB)")
+    if paired is not None:
+        base, cur, same = paired
+        print(f"BagReader.frames, message by message in turn with the baseline {args.baseline}: median "
+              f"{base:.2f} ms CPU a message (baseline), {cur:.2f} ms (current), ratio current / baseline "
+              f"{cur / base:.3f}; {same[0]}/{same[1]} frames identical")
     pts, cols = scene_cloud(0)
     msg = rm.pack_cloud(pts, cols, organised=(H, W), frame="camera_depth_optical_frame")
 
     t_decode, t_copy = cpu_ms_in_turn([lambda: rm.cloud_points(msg), lambda: np.array(msg.data, copy=True)], 15)
     print(f"decoding one message in memory: {t_decode:.1f} ms CPU median, {t_decode / t_copy:.1f} x a copy of its "
           f"data ({t_copy:.2f} ms)")
+
+
+def paired_frames(bag: Path, repo: str, tmp: str) -> tuple[float, float, tuple[int, int]]:
+    """(median CPU ms a message of the baseline's BagReader.frames, of the current one's,
+    (frames identical, frames)) over the bag, the two readers' next frames taken in turn."""
+    load_baseline(repo, tmp)
+    baseline = importlib.import_module(f"{BASELINE_PACKAGE}.io.rosbag_read").BagReader
+    readers = {"baseline": baseline(bag).frames(), "current": BagReader(bag).frames()}
+    times: dict[str, list[float]] = {k: [] for k in readers}
+    same = total = 0
+    while True:
+        got = {}
+        for name in (list(readers) if total % 2 == 0 else list(readers)[::-1]):
+            c = time.process_time()
+            got[name] = next(readers[name], None)
+            times[name].append(time.process_time() - c)
+        if got["baseline"] is None or got["current"] is None:
+            if got["baseline"] is not got["current"]:
+                total += 1  # one reader ended before the other
+            break
+        total += 1
+        same += identical_frames(got["baseline"], got["current"])
+    return float(np.median(times["baseline"]) * 1e3), float(np.median(times["current"]) * 1e3), (same, total)
+
+
+def identical_frames(a, b) -> bool:
+    """Whether two BagFrames agree: name, stamps, frames, error, and the clouds bit for bit."""
+    if (a.name, a.stamp_ns, a.log_ns, a.source_frame, a.error) != (b.name, b.stamp_ns, b.log_ns, b.source_frame,
+                                                                   b.error):
+        return False
+    if a.cloud is None or b.cloud is None:
+        return a.cloud is None and b.cloud is None
+    if (a.cloud.frame, a.cloud.image_shape) != (b.cloud.frame, b.cloud.image_shape):
+        return False
+    arrays = [(getattr(a.cloud, k), getattr(b.cloud, k)) for k in ("points", "colors", "pixels")]
+    return all((x is None and y is None) or (x is not None and y is not None and x.dtype == y.dtype
+                                                and x.shape == y.shape and x.tobytes() == y.tobytes())
+               for x, y in arrays)
 
 
 def loop_rate(bag: Path, rosbags: bool) -> tuple[float, float]:

@@ -37,7 +37,7 @@ TYPES = STORE.types
 POINT_FIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 POINT_FIELD_CODES = {v: k for k, v in POINT_FIELD_TYPES.items()}
 MAX_IMAGE_SIDE = 16384  # pixels: a header claiming more is damage, not a camera
-BLOCK = 8192  # points of a PointCloud2 decoded at a time (see _decode)
+BLOCK = 16384  # points of a PointCloud2 decoded at a time (see _decode): 256 kB gathered at 16 bytes a point
 
 
 def stamp_ns(header) -> int:
@@ -139,39 +139,48 @@ def _decode(lay: _Layout, finite_only: bool) -> tuple[np.ndarray, np.ndarray | N
     after message is the size of the last message's outputs: the allocator hands their memory
     back rather than fresh pages (each page's first touch costs a fault, and for a 5 MB
     cloud the faults cost more than the decoding). The points are then decoded BLOCK at a
-    time: a block's points gathered (np.take copies 16- and 32-byte items fast, whatever the
-    alignment of the message in its chunk), converted, summed and coloured while in the
-    cache, its temporaries small arrays used again block after block."""
-    items = lay.points() if lay.n else None
+    time: a block's points gathered into one buffer used again block after block (np.take
+    copies 16- and 32-byte items fast, whatever the alignment of the message in its chunk;
+    mode "clip" writes into the buffer straight, where "raise" copies it once more, and the
+    indices are in range by construction), then each output column written from the buffer
+    while it is in the cache. The columns' views are made once a message, not once a block
+    (a block's Python work is a good part of its time)."""
     keep = np.flatnonzero(np.isfinite(lay.column("z"))) if finite_only else None
     m = lay.n if keep is None else len(keep)
     points = np.empty((m, 3))
     field = _colour_field(lay)
     colours = None if field is None else np.empty((m, 3), np.uint8)
+    items = lay.points() if lay.n else None
+    gathered = None if keep is None else np.empty(min(BLOCK, m), f"V{lay.step}")
+    src = lay if keep is None else lay.of(gathered)
+    copies = _xyz_copies(src, points) + ([] if colours is None else _colour_copies(src, field, colours))
     total = 0.0
     for start in range(0, m, BLOCK):
         end = min(start + BLOCK, m)
-        block = lay.of(items[start:end] if keep is None else np.take(items, keep[start:end]))
-        out = points[start:end]
-        _xyz_into(block, out)
+        if keep is None:
+            lo, hi = start, end
+        else:
+            np.take(items, keep[start:end], out=gathered[:end - start], mode="clip")
+            lo, hi = 0, end - start
+        for column, out in copies:
+            out[start:end] = column[lo:hi]
         if finite_only:
-            total += float(out.sum())
-        if colours is not None:
-            _colours_into(block, field, colours[start:end])
+            total += float(points[start:end].sum())
     return points, colours, keep, total
 
 
-def _xyz_into(lay: _Layout, out: np.ndarray) -> None:
-    """out (n, 3) float64 ← the x, y, z fields of lay's points."""
-    (dx, ox), (dy, oy), (dz, oz) = (lay.fields[c] for c in "xyz")
-    size = dx.itemsize
-    if dx == dy == dz and oy == ox + size and oz == oy + size:
-        # x y z side by side: each point's 3 coordinates copied as one opaque item, then
-        # converted in one contiguous pass (a strided 3-wide conversion costs twice as much).
-        out[...] = lay.column("x", f"V{3 * size}", ox).copy().view(dx).reshape(-1, 3)
-        return
-    for i, c in enumerate("xyz"):
-        out[:, i] = lay.column(c)
+def _xyz_copies(lay: _Layout, out: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(column of lay's points, column of out)]: the copies that write out (n, 3) float64
+    from the x, y, z fields."""
+    (dx, ox), (dy, oy) = lay.fields["x"], lay.fields["y"]
+    if dx == dy and oy == ox + dx.itemsize:
+        # x and y side by side are the real and imaginary parts of one complex number: both
+        # converted in one strided pass (complex64 → complex128 is float32 → float64 of each
+        # part), where copying x y z out first and converting them costs two passes more.
+        pair = lay.column("x", dx.byteorder + ("c8" if dx.itemsize == 4 else "c16"), ox)
+        return [(pair, np.ndarray((len(out),), np.complex128, out, 0, (out.strides[0],))),
+                (lay.column("z"), out[:, 2])]
+    return [(lay.column(c), out[:, i]) for i, c in enumerate("xyz")]
 
 
 def _colour_field(lay: _Layout) -> str | None:
@@ -183,17 +192,19 @@ def _colour_field(lay: _Layout) -> str | None:
     return "r" if all(c in lay.fields for c in "rgb") else None
 
 
-def _colours_into(lay: _Layout, field: str, out: np.ndarray) -> None:
-    """out (n, 3) uint8 RGB ← the colour `field` (_colour_field) of lay's points."""
+def _colour_copies(lay: _Layout, field: str, out: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(column of lay's points, column of out)]: the copies that write out (n, 3) uint8 RGB
+    from the colour `field` (_colour_field)."""
     if field == "r":
-        for i, c in enumerate("rgb"):
-            out[:, i] = lay.column(c)
-        return
-    # 0x00RRGGBB (the PCL convention): its bytes (little endian: B G R at +0 +1 +2; big:
-    # R G B at +1 +2 +3) one column each.
-    packed = np.ndarray((lay.n, 4), np.uint8, lay.buf, lay.fields[field][1], (lay.step, 1))
-    for i, at in enumerate((2, 1, 0) if lay.order == "<" else (1, 2, 3)):
-        out[:, i] = packed[:, at]
+        return [(lay.column(c), out[:, i]) for i, c in enumerate("rgb")]
+    # 0x00RRGGBB (the PCL convention), little endian B G R at +0 +1 +2, big endian R G B at
+    # +1 +2 +3: R and G are one 2-byte number (byte-swapped from a little-endian message),
+    # copied in one pass, and B a byte.
+    at = lay.fields[field][1]
+    rg = np.ndarray((len(out),), "<u2", out, 0, (out.strides[0],))
+    if lay.order == "<":
+        return [(lay.column(field, ">u2", at + 1), rg), (lay.column(field, "u1", at), out[:, 2])]
+    return [(lay.column(field, "<u2", at + 1), rg), (lay.column(field, "u1", at + 3), out[:, 2])]
 
 
 def pack_cloud(points: np.ndarray, colours: np.ndarray | None = None, *, organised: tuple[int, int] | None = None,
