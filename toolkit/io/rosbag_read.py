@@ -16,7 +16,10 @@ the tree, so a caller can give results back in any frame of it (`BagFrame.transf
 
 A message that cannot be used (a cloud without x/y/z, a CameraInfo of another size, a
 missing transform) becomes a BagFrame with `error` set and the rest of the bag is read; a
-bag that cannot be opened, or whose data ends early, is an InputError (or a last error frame).
+bag that cannot be opened is an InputError, one whose data is damaged a last error frame.
+An MCAP cut short (a recording killed: no summary, no footer, cut inside a record) is read
+as far as its records are whole (toolkit.io.rosbag_recover), and a last error frame says
+where it ends and after how many complete messages.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ import json
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Generator, Iterator
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -33,7 +36,7 @@ from toolkit.cloud import PointCloud
 from toolkit.errors import InputError
 from toolkit.geometry.tf import TransformError, TransformTree, apply, frame_name
 from toolkit.io import ros_messages as rm
-from toolkit.io import rosbag_mcap
+from toolkit.io import rosbag_mcap, rosbag_recover
 from toolkit.io.mcap_scan import depth_m_to_cloud
 
 __all__ = ["is_ros_bag", "BagReader", "BagFrame", "DepthSource", "sensor_hint"]
@@ -151,7 +154,16 @@ class BagReader:
             reader = AnyReader([self.path], default_typestore=rm.STORE)
             reader.open()
         except Exception as e:  # rosbags' or a storage backend's own error (sqlite, lz4, yaml, mcap)
-            raise InputError(f"{self.path}: not a readable ROS bag ({type(e).__name__}: {_line(e)})") from None
+            try:  # an MCAP cut short (no footer): its whole records (rosbag_recover)
+                reader = rosbag_recover.open_truncated(self.path, rm.STORE)
+            except Exception as e2:
+                e = e2
+                reader = None
+            if reader is None:
+                if cut := rosbag_recover.sqlite_cut(self.path):
+                    raise InputError(f"{self.path}: truncated sqlite3 storage ({cut}); SQLite reads no "
+                                     f"message of a database cut short") from None
+                raise InputError(f"{self.path}: not a readable ROS bag ({type(e).__name__}: {_line(e)})") from None
         return reader
 
     def sources(self, reader: AnyReader | None = None) -> list[DepthSource]:
@@ -171,8 +183,11 @@ class BagReader:
             chosen = self._choose(_sources(reader), reader)
             tree = _read_tree(reader)
             self._record = _sensor_record(reader)
+            cut = rosbag_recover.truncation(reader)
             for src in chosen:
-                yield from self._source_frames(reader, src, tree)
+                index, to_end = yield from self._source_frames(reader, src, tree)
+            if cut and to_end:  # the frames before it stand
+                yield BagFrame(f"{self.path}@{src.topic}#{index + 1}", index + 1, 0, 0, "", error=cut)
         finally:
             reader.close()
 
@@ -192,7 +207,10 @@ class BagReader:
                              f"{', '.join(s.describe() for s in sources)}; choose one with --topic")
         return sources
 
-    def _source_frames(self, reader: AnyReader, src: DepthSource, tree: TransformTree) -> Iterator[BagFrame]:
+    def _source_frames(self, reader: AnyReader, src: DepthSource, tree: TransformTree
+                       ) -> Generator[BagFrame, None, tuple[int, bool]]:
+        """The source's frames; returns (the index of its last message, whether its messages
+        were read to the end: not for --at, which stops at its frame, nor after damage)."""
         wanted = [src.topic] + [t for t in (src.info_topic, src.colour_topic) if t]
         conns = [c for c in reader.connections if c.topic in wanted]
         start = None if self.at is None else reader.start_time + int(round(self.at * 1e9))
@@ -235,13 +253,14 @@ class BagReader:
                     done += 1
                     yield self._image_frame(f"{name}#{i}", i, t, m, info, colours, tree, wanted)
                 if self.at is not None and done and not pending:
-                    return
+                    return index, False
         except Exception as e:  # damage met while streaming: what came before it stands
             yield BagFrame(f"{name}#{index + 1}", index + 1, 0, 0, "",
                            error=f"{self.path}: damaged bag after message {index} ({type(e).__name__}: {_line(e)})")
-            return
+            return index + 1, False
         for i, t, m in pending:
             yield self._image_frame(f"{name}#{i}", i, t, m, info, colours, tree, wanted)
+        return index, True
 
     def _optical(self, frame: str, tree: TransformTree) -> str:
         if self.sensor_frame:
