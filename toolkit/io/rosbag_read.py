@@ -65,7 +65,8 @@ DRIVER_NAMES = (
 
 def is_ros_bag(path: str | Path) -> bool:
     """Whether path names a ROS bag: a folder with metadata.yaml, a .db3 or .bag file, or an
-    .mcap file whose header profile is "ros2" (doorkit's scene files have none)."""
+    .mcap file whose header profile is "ros2" (doorkit's scene files have none) or that ends
+    before its profile."""
     p = Path(path)
     if p.is_dir():
         return (p / "metadata.yaml").is_file()
@@ -75,6 +76,8 @@ def is_ros_bag(path: str | Path) -> bool:
         return False
     with open(p, "rb") as f:
         head = f.read(64)
+    if len(head) < 25 and b"\x89MCAP0\r\n".startswith(head[:8]) and head[8:9] in (b"", b"\x01"):
+        return True  # cut inside its header, before the profile: the bag reader's one line says so
     try:
         if not head.startswith(b"\x89MCAP0\r\n") or head[8] != 0x01:
             return False
