@@ -212,13 +212,15 @@ class _Spliced(io.RawIOBase):
 
     def readinto(self, buf) -> int:
         view, got, at = memoryview(buf), 0, 0
-        for a, b in self.parts:
-            lo = max(self.pos + got - at, 0)
-            if lo < b - a and got < len(view):
-                n = min(b - a - lo, len(view) - got)
+        for a, b in self.parts:  # at: where part (a, b) starts in the spliced file
+            lo = self.pos + got - at
+            if 0 <= lo < b - a and got < len(view):
+                want = min(b - a - lo, len(view) - got)
                 self.f.seek(a + lo)
-                n = self.f.readinto(view[got:got + n]) or 0
+                n = self.f.readinto(view[got:got + want]) or 0
                 got += n
+                if n < want:  # the file is shorter than its parts: what was read
+                    break
             at += b - a
         self.pos += got
         return got
