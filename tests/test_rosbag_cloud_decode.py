@@ -130,3 +130,19 @@ def test_dense_cloud_and_empty_cloud():
     empty = _message(fields, step, 0, 0, values)
     pts, cols, keep, shape = rm.cloud_points(empty)
     assert pts.shape == (0, 3) and len(keep) == 0 and shape is None
+
+
+def test_integer_coordinates_side_by_side_are_read_as_integers():
+    # INT16 x y z (datatype 3) packed together: their values, not their bytes taken for floats.
+    rng = np.random.default_rng(5)
+    values = rng.integers(-30000, 30000, (12, 3))
+    data = b"".join(struct.pack("<hhh", *v) for v in values)
+    pf = rm.TYPES["sensor_msgs/msg/PointField"]
+    msg = rm.TYPES["sensor_msgs/msg/PointCloud2"](
+        header=rm.make_header("f", 0), height=3, width=4,
+        fields=[pf(name=c, offset=2 * i, datatype=3, count=1) for i, c in enumerate("xyz")], is_bigendian=False,
+        point_step=6, row_step=24, data=np.frombuffer(data, np.uint8), is_dense=True)
+    pts, cols, keep, shape = rm.cloud_points(msg)
+    np.testing.assert_array_equal(pts, values.astype(np.float64))
+    assert cols is None and shape == (3, 4)
+    np.testing.assert_array_equal(keep, np.arange(12))

@@ -173,8 +173,8 @@ def _xyz_copies(lay: _Layout, out: np.ndarray) -> list[tuple[np.ndarray, np.ndar
     """[(column of lay's points, column of out)]: the copies that write out (n, 3) float64
     from the x, y, z fields."""
     (dx, ox), (dy, oy) = lay.fields["x"], lay.fields["y"]
-    if dx == dy and oy == ox + dx.itemsize:
-        # x and y side by side are the real and imaginary parts of one complex number: both
+    if dx == dy and dx.kind == "f" and oy == ox + dx.itemsize:
+        # x and y floats side by side are the real and imaginary parts of one complex number: both
         # converted in one strided pass (complex64 → complex128 is float32 → float64 of each
         # part), where copying x y z out first and converting them costs two passes more.
         pair = lay.column("x", dx.byteorder + ("c8" if dx.itemsize == 4 else "c16"), ox)
