@@ -180,7 +180,9 @@ class BagReader:
                 reader.close()
 
     def frames(self) -> Iterator[BagFrame]:
-        """BagFrames of the chosen sources, each source's in time order, one source after the other."""
+        """BagFrames of the chosen sources, each source's in time order, one source after the
+        other; for a bag cut short (rosbag_recover), then a last one whose error says where it
+        ends (not after --at's frame, which came before the cut)."""
         reader = self._open()
         try:
             chosen = self._choose(_sources(reader), reader)
