@@ -181,3 +181,15 @@ def test_a_cut_sqlite3_bag_is_one_line(tmp_path):
             list(BagReader(target).frames())
         assert str(e.value) == (f"{target}: truncated sqlite3 storage ({db.name} has {size // 2} of the {size} bytes "
                                 f"its header gives); SQLite reads no message of a database cut short")
+
+
+def test_a_rosbag2_folder_whose_mcap_is_cut(tmp_path, bag):
+    mcap, payloads, whole = bag
+    folder = tmp_path / "folder"
+    shutil.copytree(mcap.parent, folder)
+    data = mcap.read_bytes()
+    _cut(mcap, data.index(payloads[21]) + 100, folder / mcap.name)  # inside cloud 11: 21 complete messages
+    got = plain(BagReader(folder).frames(), folder)
+    assert got[:-1] == whole[:10]  # clouds 1 to 10, bit for bit (names without the bag's path)
+    assert got[-1][5].startswith(f"{folder}: truncated after 21 complete messages ({mcap.name} ends inside a chunk "
+                                 f"record at byte ")
