@@ -146,3 +146,19 @@ def test_integer_coordinates_side_by_side_are_read_as_integers():
     np.testing.assert_array_equal(pts, values.astype(np.float64))
     assert cols is None and shape == (3, 4)
     np.testing.assert_array_equal(keep, np.arange(12))
+
+
+def test_huge_finite_coordinates_are_points():
+    # float32 x near its largest value: their float32 sum overflows, the points are still finite.
+    fields, step, _ = LAYOUTS["x y z rgb, 16 bytes"]
+    values = _values(8, seed=9, nan_every=0, partial=False)
+    values["x"][:4] = 3.0e38
+    values["y"][4] = -3.0e38
+    values["z"][6] = np.nan
+    msg = _message(fields, step, 2, 4, values)
+    pts, cols, keep, _ = rm.cloud_points(msg)
+    ref_pts, ref_cols, ref_index = _reference(msg)
+    np.testing.assert_array_equal(keep, [0, 1, 2, 3, 4, 5, 7])
+    np.testing.assert_array_equal(keep, ref_index)
+    np.testing.assert_array_equal(pts, ref_pts)
+    np.testing.assert_array_equal(cols, ref_cols)

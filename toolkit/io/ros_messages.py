@@ -130,12 +130,15 @@ def _layout(msg) -> _Layout:
 
 def _decode(lay: _Layout, finite_only: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, float]:
     """(points (M, 3) float64, colours (M, 3) uint8 or None, their (M,) int64 index, the
-    sum of the points) of every point (finite_only False: M = n, no index) or of the points
-    of finite z, never views of the message's bytes.
+    sum of their x and y) of every point (finite_only False: M = n, no index, no sum) or of
+    the points of finite z, never views of the message's bytes.
 
     A no-return point has z NaN (drivers set x, y, z NaN together), so the points of finite
-    z are kept, and a non-finite sum (NaN and inf propagate) tells the rare cloud with a NaN
-    or inf in x or y alone. The outputs are allocated at their exact size, which message
+    z are kept, and a non-finite sum of their x and y (NaN and inf propagate) tells the rare
+    cloud with a NaN or inf in x or y alone. The sum is of x and y as the message stores them
+    (float32 mostly), read from the gathered buffer: a third of the cost of summing the
+    converted points, and a float32 sum that overflows (coordinates beyond 1e34 m) only sends
+    the cloud to cloud_points' per-point test. The outputs are allocated at their exact size, which message
     after message is the size of the last message's outputs: the allocator hands their memory
     back rather than fresh pages (each page's first touch costs a fault, and for a 5 MB
     cloud the faults cost more than the decoding). The points are then decoded BLOCK at a
@@ -154,18 +157,21 @@ def _decode(lay: _Layout, finite_only: bool) -> tuple[np.ndarray, np.ndarray | N
     gathered = None if keep is None else np.empty(min(BLOCK, m), f"V{lay.step}")
     src = lay if keep is None else lay.of(gathered)
     copies = _xyz_copies(src, points) + ([] if colours is None else _colour_copies(src, field, colours))
+    summed = [src.column("x"), src.column("y")] if finite_only else []
     total = 0.0
-    for start in range(0, m, BLOCK):
-        end = min(start + BLOCK, m)
-        if keep is None:
-            lo, hi = start, end
-        else:
-            np.take(items, keep[start:end], out=gathered[:end - start], mode="clip")
-            lo, hi = 0, end - start
-        for column, out in copies:
-            out[start:end] = column[lo:hi]
-        if finite_only:
-            total += float(points[start:end].sum())
+    # The sum is there to meet NaN and inf (and overflows into inf): no warning for them.
+    with np.errstate(over="ignore", invalid="ignore"):
+        for start in range(0, m, BLOCK):
+            end = min(start + BLOCK, m)
+            if keep is None:
+                lo, hi = start, end
+            else:
+                np.take(items, keep[start:end], out=gathered[:end - start], mode="clip")
+                lo, hi = 0, end - start
+            for column, out in copies:
+                out[start:end] = column[lo:hi]
+            for column in summed:
+                total += float(np.add.reduce(column[lo:hi]))
     return points, colours, keep, total
 
 
