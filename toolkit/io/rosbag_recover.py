@@ -7,8 +7,9 @@ the file is read from its start instead, record by record, as far as its records
 definitions, messages and errors) whose data section ends where the last whole top-level
 record does, or at the DataEnd record when only the summary is cut. Its messages are those
 of rosbags' reading of an MCAP without summary (McapReader.messages_scan): in the file's
-order, which must be time order (what a recorder writes). A chunk the file ends inside is
-left out whole: its records cannot be checked against the chunk's CRC.
+order, which must be time order (what a recorder writes). Of a chunk the file ends inside,
+the whole records are read when it is uncompressed (unchecked: its CRC covers the whole
+chunk), and none when it is compressed (a cut compressed stream does not decode).
 
 `open_truncated` opens a bag (an .mcap file, or a rosbag2 folder with MCAP storage) with this
 reader; `truncation` words, in one line, where its files end and how many whole messages
