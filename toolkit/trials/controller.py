@@ -24,6 +24,29 @@ GAIN, SOFT_GAIN, SOFT_MOMENT = 0.3, 0.15, 0.6
 # Mean joint speed of a free motion (the hand not on the door) as a fraction of the data-sheet
 # velocity: its cosine blend then peaks at the data-sheet velocity itself (pi/2 times the mean).
 FREE_MEAN_SPEED = 2.0 / math.pi
+# s: a long free motion (the arm unfolding) cruises at the data-sheet velocity between a
+# smooth start and stop of this length each (peak acceleration pi/2 times the velocity over
+# it: 5 rad/s^2 at the iiwa's A4), rather than peaking there once under a cosine blend.
+FREE_RAMP = 0.4
+
+
+def ramp_profile(t: float, dur: float, ramp: float) -> tuple[float, float]:
+    """Path fraction b(t) in [0, 1] and its rate (1/s) of a motion of `dur` s that cruises
+    at constant speed between a start and a stop of `ramp` s each (dur >= 2 ramp), the speed
+    rising and falling as a half cosine: the speed is continuous, its peak 1 / (dur - ramp)
+    of the path per second."""
+    area = dur - ramp
+
+    def up(x: float) -> float:  # the ramp's integral of (1 - cos(pi x / ramp)) / 2 over [0, x]
+        return 0.5 * x - 0.5 * ramp / math.pi * math.sin(math.pi * x / ramp)
+
+    t = min(max(t, 0.0), dur)
+    if t < ramp:
+        return up(t) / area, 0.5 * (1 - math.cos(math.pi * t / ramp)) / area
+    if t > dur - ramp:
+        x = dur - t
+        return 1.0 - up(x) / area, 0.5 * (1 - math.cos(math.pi * x / ramp)) / area
+    return (t - 0.5 * ramp) / area, 1.0 / area
 
 
 class TrajectoryController:
@@ -85,17 +108,27 @@ class TrajectoryController:
     def move_to(self, q_target: np.ndarray, min_time: float = 0.0, settle: float = 0.1) -> None:
         """Joint-space straight line from the commanded configuration to q_target, timed so
         that no joint exceeds its velocity limit (free) or moves faster than speed × its limit on
-        average (on the door); the continuous yaw takes the short way."""
+        average (on the door); the continuous yaw takes the short way. A free motion long
+        enough cruises at the velocity limit between FREE_RAMP starts and stops
+        (`ramp_profile`); otherwise a cosine blend from rest to rest."""
         q0 = self.q_cmd.copy()
         dq = self._short_yaw(np.asarray(q_target, float) - q0)
         vmax = self._vmax if self.soft else self._vfree
         dur = max(min_time, float(np.max(np.abs(dq[self._idx]) / vmax)), 1.0 / PHYSICS_HZ)
+        ramp = None
+        if not self.soft:
+            cruise = float(np.max(np.abs(dq[self._idx]) / (self._vfree / FREE_MEAN_SPEED))) + FREE_RAMP
+            if cruise < dur and cruise >= min_time:
+                dur, ramp = cruise, FREE_RAMP
         n = max(1, int(math.ceil(dur * PHYSICS_HZ)))
-        # Smooth start and stop (cosine blend), with the matching feed-forward velocity.
+        # Smooth start and stop, with the matching feed-forward velocity.
         for k in range(1, n + 1):
-            s = k / n
-            b = 0.5 - 0.5 * math.cos(math.pi * s)
-            bd = 0.5 * math.pi * math.sin(math.pi * s) / dur
+            if ramp is None:
+                s = k / n
+                b = 0.5 - 0.5 * math.cos(math.pi * s)
+                bd = 0.5 * math.pi * math.sin(math.pi * s) / dur
+            else:
+                b, bd = ramp_profile(k * dur / n, dur, ramp)
             self.q_cmd = q0 + b * dq
             self.command(self.q_cmd, bd * dq)
             self.tick()

@@ -24,8 +24,8 @@ class Approach(Skill):
 
 
 class PreGrasp(Skill):
-    """Base to the handle with the arm stowed, the arm unfolded to a point FAR_STANDOFF
-    farther back along the approach, then a straight line in to the pre-grasp pose: an
+    """Base to the handle while the arm unfolds to a point FAR_STANDOFF farther back along
+    the approach, then a straight line in to the pre-grasp pose: an
     unfolding arm sweeps wide, and an unlatched door (a pull handle's) swings at a touch.
     The hand is already turned and shaped for the grasp that follows."""
 
@@ -47,10 +47,9 @@ class PreGrasp(Skill):
         q0[robot.base_q] = ctx.approach_base
         q0[robot.arm_q] = READY_SEED
         q = ctrl.ik(far, q0, what="pre-grasp (far)")
-        # Drive the base there with the arm still stowed, then unfold the arm.
-        qb = ctrl.q_cmd.copy()
-        qb[robot.base_q] = q[robot.base_q]
-        ctrl.move_to(qb)
+        # The base drives there while the arm unfolds, both in one motion: the unfolding
+        # (the elbow turning over, some 4 rad of A4) is the longer, and the hand, behind the
+        # base's final place until it stops, stays back from the far pose.
         ctrl.move_to(q)
         pts = np.linspace(far[:3, 3], T[:3, 3], 4)
         qs = ctrl.ik_path([pose(x, T[:3, :3]) for x in pts[1:]], ctrl.q_cmd, base_weight=50.0, what="pre-grasp")
