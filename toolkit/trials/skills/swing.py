@@ -90,20 +90,27 @@ class Swing(Skill):
             ctx.log("slip", "the hand no longer touches the handle at the end of the swing")
 
     def _pull(self, ctx: SkillContext, p) -> None:
+        """Carried round the planned hinge by HINGE_REFIT_ANGLE, then by that much again and
+        again, each time round the hinge re-estimated from the hand's whole path so far: an
+        axis a few centimetres off moves the hand off the handle's arc in proportion to the
+        angle turned, and a longer path fixes the centre better."""
         ctx.planned_paths["swing"] = np.array([ctx.world(w) for w in p["waypoints"]])
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
-        first = min(HINGE_REFIT_ANGLE, p["angle"])
+        c0, k0 = c, k
         T0 = ctx.sensors.tcp_pose()
-        carry(ctx, c, k, first)
-        rest = p["angle"] - first
-        if rest <= 1e-3:
-            return
-        c_fit, turned = refit_hinge(T0, ctx.sensors.tcp_pose(), c, k, HINGE_REFIT_MAX)
-        if turned is not None:
-            moved = float(np.linalg.norm((c_fit - arcs.foot_on_axis(c_fit, c, k))[:2]))
+        rest = p["angle"]
+        while rest > 1e-3:
+            part = min(HINGE_REFIT_ANGLE, rest)
+            carry(ctx, c, k, part)
+            rest -= part
+            if rest <= 1e-3:
+                return
+            c_fit, turned = refit_hinge(T0, ctx.sensors.tcp_pose(), c0, k0, HINGE_REFIT_MAX)
+            if turned is None:
+                continue
+            moved = float(np.linalg.norm((c_fit - arcs.foot_on_axis(c_fit, c0, k0))[:2]))
             ctx.log("swing", f"hinge re-estimated from the hand's path, {1000 * moved:.0f} mm "
                              f"from the planned axis; {math.degrees(turned):.1f} deg turned", hinge_shift=moved)
             # Vertical through the fitted centre, same sense of turning.
-            k = np.array([0.0, 0.0, 1.0 if k[2] >= 0 else -1.0])
+            k = np.array([0.0, 0.0, 1.0 if k0[2] >= 0 else -1.0])
             c, rest = c_fit, p["angle"] - turned
-        carry(ctx, c, k, rest)
