@@ -73,3 +73,20 @@ def test_a_turned_knob_stays_turned_through_the_test_push():
     tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
     assert tests and tests[0]["gave"], [e["message"] for e in r.events]
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_pulled_bar_stays_in_the_hand_to_the_passable_angle():
+    """A horizontal bar on a pull door, the robot carried round the hinge: re-estimated once,
+    after the first 20 deg, the hinge axis left the hand drifting off the bar's arc and the
+    bar came out of the grip at 69 deg, short of the passable 70. Re-estimated from the
+    hand's whole path every 20 deg, the hand carries the door past it."""
+    spec = _spec("s000018")
+    assert spec.handle["type"] == "pull_handle" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    refits = [e for e in r.events if e["kind"] == "swing" and "hinge_shift" in e]
+    assert len(refits) >= 2, [e["message"] for e in r.events]
+    assert r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0, (r.door_max_deg, r.door_final_deg)
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert not r.constraint_used
+    assert r.success, (r.cause, r.message)
