@@ -14,6 +14,12 @@ READY_SEED = np.array([0.0, 0.8, 0.0, -1.6, 0.0, -1.0, 0.0])
 STOW_SEED = np.array([0.0, -0.3, 0.0, 1.8, 0.0, -1.0, 0.0])
 REGRASP_OFFSETS = (-0.012, 0.012)  # m along the approach from the planned grasp point
 TOUCH = 0.5  # N on a pad: the finger touches
+# Grips the hand centres itself on after closing (centre_on_grip) before pulling a door open
+# by them: fixed handles and bars, which nothing turns afterwards (a push door's held swing
+# is short, and its arc leans the handle on the pads the other way). N of wrist force across
+# the approach left alone, m/N, m per move, moves.
+CENTRED_GRIPS = ("pull_handle", "push_bar")
+CENTRE_DEADBAND, CENTRE_ADMITTANCE, CENTRE_STEP, CENTRE_MOVES = 20.0, 1e-4, 0.008, 3
 
 
 class Approach(Skill):
@@ -54,6 +60,32 @@ class PreGrasp(Skill):
         pts = np.linspace(far[:3, 3], T[:3, 3], 4)
         qs = ctrl.ik_path([pose(x, T[:3, :3]) for x in pts[1:]], ctrl.q_cmd, base_weight=50.0, what="pre-grasp")
         ctrl.follow(qs, seg_time=0.15)
+
+
+def centre_on_grip(ctx: SkillContext) -> None:
+    """The closed hand moved across its approach the way the handle pushes it (the wrist
+    force across the approach, beyond CENTRE_DEADBAND, times CENTRE_ADMITTANCE, at most
+    CENTRE_STEP per move, CENTRE_MOVES moves): a grip planned a few millimetres beside the
+    handle's true place leaves the stiff arm pressing one finger on it with over a hundred
+    newtons, unbalanced by the others, and the handle works its way out of the hand under
+    the pull that follows."""
+    ctrl, sensors = ctx.ctrl, ctx.sensors
+    for _ in range(CENTRE_MOVES):
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+        z = T[:3, 2]
+        f = sensors.wrist_force()
+        f = f - (f @ z) * z
+        mag = float(np.linalg.norm(f))
+        if mag <= CENTRE_DEADBAND:
+            return
+        d = min(CENTRE_ADMITTANCE * (mag - CENTRE_DEADBAND), CENTRE_STEP) * f / mag
+        T[:3, 3] += d
+        q, ok, _ = ctx.robot.solve_ik(T, ctrl.q_cmd, base_weight=50.0, restarts=1)
+        if not ok:
+            return
+        ctrl.move_to(q, min_time=0.2, settle=0.1)
+        ctx.log("grasp", f"the handle pushes the hand {mag:.0f} N across the approach: the hand moves "
+                         f"{1000 * float(np.linalg.norm(d)):.0f} mm its way", force=mag)
 
 
 def touching_fingers(forces: dict[str, float]) -> int:
@@ -99,6 +131,10 @@ class Grasp(Skill):
             ctx.log("grasp", f"fingers closed again {1000 * off:+.0f} mm along the approach", forces=forces)
         if touching_fingers(forces) < 2:
             raise ExecutionFailure("slipped", f"the fingers do not hold the handle (forces {forces})")
+        swing = ctx.step("swing")
+        if ctx.hold == "contact" and ctx.handle_type in CENTRED_GRIPS and swing is not None \
+                and swing.params["direction"] == "pull":
+            centre_on_grip(ctx)
         ctx.attach()
         ctx.ctrl.soft = True
 
