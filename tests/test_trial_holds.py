@@ -90,3 +90,23 @@ def test_a_pulled_bar_stays_in_the_hand_to_the_passable_angle():
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert not r.constraint_used
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_pulled_vertical_bar_is_held_centred_between_the_fingers():
+    """A long vertical bar on a pull door with a closer: closed where the plan put the grip,
+    a few millimetres beside the bar, the stiff arm pressed one finger on it with 150 N
+    against the others' 20-30 N, and the bar worked its way out of the hand at 38 deg of
+    the pull. Moved the way the bar pushes it once the fingers are closed, the hand holds it
+    to the passable angle, and the door stays there after it lets go."""
+    spec = _spec("s000001")
+    assert spec.handle["type"] == "pull_handle" and spec.door["opening"] == "pull"
+    assert spec.door["closer_stiffness"] > 0
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    centred = [e for e in r.events if e["kind"] == "grasp" and "force" in e]
+    assert centred, [e["message"] for e in r.events]
+    assert r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0, (r.door_max_deg, r.door_final_deg)
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.max_penetration <= 0.005, r.max_penetration
+    assert not r.constraint_used
+    assert r.success, (r.cause, r.message)
