@@ -80,7 +80,8 @@ def test_a_pulled_bar_stays_in_the_hand_to_the_passable_angle():
     """A horizontal bar on a pull door, the robot carried round the hinge: re-estimated once,
     after the first 20 deg, the hinge axis left the hand drifting off the bar's arc and the
     bar came out of the grip at 69 deg, short of the passable 70. Re-estimated from the
-    hand's whole path every 20 deg, the hand carries the door past it."""
+    hand's whole path every 20 deg (and the hand centred on the bar once closed), the hand
+    carries the door past it."""
     spec = _spec("s000018")
     assert spec.handle["type"] == "pull_handle" and spec.door["opening"] == "pull"
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
