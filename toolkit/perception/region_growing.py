@@ -347,7 +347,8 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
     Returns labels (H, W) int64: cluster id, -1 for invalid pixels and dropped clusters.
     """
     colors_img = np.asarray(colors_img)
-    points_img = np.asarray(points_img, dtype=np.float64)
+    # Its own dtype: the tests run on organized_features' float32 copy, not a float64 one.
+    points_img = np.asarray(points_img)
     valid = np.asarray(valid, dtype=bool)
     h, w = valid.shape
     if colors_img.shape != (h, w, 3) or points_img.shape != (h, w, 3):
