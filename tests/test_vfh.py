@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from toolkit.errors import InputError
-from toolkit.perception.vfh import F1, F2, F3, F4, VIEWPOINT, vfh
+from toolkit.perception.vfh import F1, F2, F3, F4, VIEWPOINT, vfh, vfh_with_size
 
 FIXTURES = Path(__file__).parent / "fixtures" / "pcl_vfh"
 CLOUDS = ["plane", "cylinder", "box_corner", "sphere_cap", "handle"]
@@ -140,6 +140,23 @@ def test_size_component_centimetres_and_normalised():
     assert h[F4][44] == pytest.approx(4 * incr, rel=1e-6)  # d / d_max = 1, clamped
     assert not vfh(points, normals)[F4].any()
 
+
+
+@pytest.mark.parametrize("pcl_compat", [False, True])
+def test_vfh_with_size_is_both_descriptors(rng, pcl_compat):
+    """One pass gives the descriptor without the size block and the size block itself: the
+    same bins as the two separate calls, and the 5 cm spacing of a cross in bin 5."""
+    points = np.array([[-0.05, 0.0, 1.0], [0.05, 0.0, 1.0], [0.0, -0.05, 1.0], [0.0, 0.05, 1.0]])
+    normals = np.tile([0.0, 0.0, -1.0], (4, 1))
+    desc, size = vfh_with_size(points, normals, pcl_compat=pcl_compat)
+    assert not desc[F4].any() and size[5] == pytest.approx(4 * 100.0 / 3, rel=1e-6)
+    p = rng.normal(size=(200, 3)) * 0.03 + [0.0, 0.0, 1.2]
+    n = rng.normal(size=(200, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    desc, size = vfh_with_size(p, n, pcl_compat=pcl_compat)
+    np.testing.assert_array_equal(desc, vfh(p, n, pcl_compat=pcl_compat))
+    np.testing.assert_array_equal(size, vfh(p, n, pcl_compat=pcl_compat, size_component=True)[F4])
+    assert desc.dtype == size.dtype == np.float32 and size.sum() > 99.0
 
 # ---------------------------------------------------------------- invariants
 @pytest.mark.parametrize("pcl_compat", [False, True])

@@ -173,6 +173,18 @@ def vfh(
     return hist.astype(np.float32)
 
 
+def vfh_with_size(points: np.ndarray, normals: np.ndarray, viewpoint=(0.0, 0.0, 0.0), *,
+                  pcl_compat: bool = False, normalize_distances: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(vfh(...) (308,) float32, its F4 block with size_component (45,) float32) from one pass
+    over the pairs: the other blocks do not depend on size_component, and the descriptor
+    without it holds zeros in F4. Arguments as in vfh."""
+    full = vfh(points, normals, viewpoint, pcl_compat=pcl_compat, size_component=True,
+               normalize_distances=normalize_distances)
+    desc = full.copy()
+    desc[F4] = 0.0
+    return desc, full[F4].copy()
+
+
 def _vfh_pcl(p, n, vp, size_component, normalize_distances) -> np.ndarray:
     """PCL 1.13's arithmetic: float32 Vector4f maths, double only where PCL uses double."""
     f32 = np.float32

@@ -11,7 +11,7 @@ from ...geometry.vectors import unit
 from ...perception.cuboid import Cuboid
 from ...perception.door import Door
 from ...perception.handle import HandleCluster
-from ...perception.vfh import F4, vfh
+from ...perception.vfh import vfh_with_size
 from .. import relief
 from ..config import FeaturesConfig
 from ..feature_schema import combined_features
@@ -107,8 +107,7 @@ class FeatureStage:
         up = door_up(door)
         cub = handle_frame(handle.points, door.normal, up, None, c.cuboid, c.front_percentile)
         pts, nrm = vfh_points(handle, c.max_vfh_points)
-        desc = vfh(pts, nrm)
-        size = vfh(pts, nrm, size_component=True)[F4]
+        desc, size = vfh_with_size(pts, nrm)
         ends = mount_ends(cloud, door, handle, cub, c.edge_margin, images)
         vector = combined_features(desc, size, cub.extents, handle.heights, abs(cub.rotation[:, 0] @ up),
                                    np.concatenate([relief.sorted_ends(ends[0]), relief.sorted_ends(ends[1])]))
