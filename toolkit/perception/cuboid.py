@@ -19,6 +19,7 @@ import numpy as np
 import open3d as o3d
 
 from ..errors import InputError
+from ..geometry.vectors import cross
 
 _AXIS1_REFERENCE = np.array([1.0, -1.0, 0.0]) / np.sqrt(2.0)
 
@@ -66,7 +67,7 @@ def canonical_axes(rotation: np.ndarray, extents: np.ndarray, center: np.ndarray
         a3 = -a3
     if a1 @ _AXIS1_REFERENCE < 0:
         a1 = -a1
-    return np.column_stack([a1, np.cross(a3, a1), a3]), ext
+    return np.column_stack([a1, cross(a3, a1), a3]), ext
 
 
 def in_plane_axes(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -25,6 +25,7 @@ from matplotlib.path import Path as PolygonPath
 
 from ..cloud import PointCloud
 from ..errors import DoorkitError
+from ..geometry.vectors import cross
 from ..priors import prior
 from ..sensors import NoiseModel
 from .config import DoorStageConfig, with_overrides
@@ -103,7 +104,7 @@ class Door:
 
     def across(self, edge: Edge) -> np.ndarray:
         """Unit in-plane vector perpendicular to `edge`, pointing image-right (3,)."""
-        a = np.cross(edge.direction, self.plane[:3])
+        a = cross(edge.direction, self.plane[:3])
         return a if a[0] >= 0 else -a
 
     def heights(self, points: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.vectors import cross
 from .ransac import adaptive_ransac, as_generator
 
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -95,7 +96,7 @@ def line_to_line_distance(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np
     """Shortest distance (metres) between two infinite lines; parallel lines give the distance
     from p2 to line 1."""
     p1, d1, p2, d2 = (np.asarray(v, dtype=np.float64) for v in (p1, d1, p2, d2))
-    c = np.cross(d1, d2)
+    c = cross(d1, d2)
     nc = np.linalg.norm(c)
     if nc < 1e-12 * np.linalg.norm(d1) * np.linalg.norm(d2):
         return float(point_line_distances(p2[None], p1, d1)[0])
@@ -106,4 +107,4 @@ def angle_between_lines(d1: np.ndarray, d2: np.ndarray) -> float:
     """Angle in radians in [0, pi/2] between two line directions, insensitive to their signs."""
     d1, d2 = np.asarray(d1, dtype=np.float64), np.asarray(d2, dtype=np.float64)
     # atan2 of |cross| and |dot| stays accurate near 0 and pi/2, unlike arccos.
-    return float(np.arctan2(np.linalg.norm(np.cross(d1, d2)), abs(d1 @ d2)))
+    return float(np.arctan2(np.linalg.norm(cross(d1, d2)), abs(d1 @ d2)))

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
-from ..geometry.vectors import finite_points
+from ..geometry.vectors import cross, finite_points
 from .filters import knn_with_copies, query_workers
 
 _CHUNK = 50000  # points per batch of 3x3 eigen-problems, bounds the gathered (chunk, k, 3) array
@@ -125,7 +125,7 @@ def organized_normals(points_img: np.ndarray, valid: np.ndarray, step: int = 1,
     valid = valid & finite_points(points_img)
     du, ok_u = _difference(points_img, valid, 0, 1, step, max_depth_change)
     dv, ok_v = _difference(points_img, valid, 1, 0, step, max_depth_change)
-    n = np.cross(du, dv)
+    n = cross(du, dv)
     norm = np.linalg.norm(n, axis=2)
     ok = ok_u & ok_v & (norm > 0)
     n = n / np.where(ok, norm, 1.0)[..., None]

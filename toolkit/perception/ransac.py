@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.vectors import cross
 
 # Points per block when scoring a batch of hypotheses. Small enough that a block times a full
 # batch of 64 hypotheses stays under OpenBLAS's threading threshold: a threaded product of this
@@ -100,7 +101,7 @@ def adaptive_ransac(n_points: int, sample_n: int, hypothesize: Callable, count_i
 
 def _planes_from_samples(points: np.ndarray, sample_idx: np.ndarray):
     p0, p1, p2 = (points[sample_idx[:, i]] for i in range(3))
-    normal = np.cross(p1 - p0, p2 - p0)
+    normal = cross(p1 - p0, p2 - p0)
     norm = np.linalg.norm(normal, axis=1)
     scale = np.maximum(np.linalg.norm(p1 - p0, axis=1) * np.linalg.norm(p2 - p0, axis=1), 1e-300)
     ok = norm > 1e-12 * scale  # collinear samples give no plane

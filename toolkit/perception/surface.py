@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, Delaunay
 
 from ..errors import InputError
-from ..geometry.vectors import finite_points
+from ..geometry.vectors import cross, finite_points
 
 
 def _unit_plane(coefficients) -> tuple[np.ndarray, float]:
@@ -40,7 +40,7 @@ def plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
     ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.99 else np.array([0.0, 1.0, 0.0])
     u = ref - (ref @ n) * n
     u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
+    return u, cross(n, u)
 
 
 def to_plane_coordinates(points: np.ndarray, coefficients) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

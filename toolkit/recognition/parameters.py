@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, InputError
+from ..geometry.vectors import cross
 from ..perception.cuboid import Cuboid, fit_cuboid, in_plane_axes
 
 FIXED_TYPES = ("pull_handle", "push_bar")
@@ -70,12 +71,12 @@ def handle_frame(points: np.ndarray, door_normal: np.ndarray, up: np.ndarray,
         raise ConfigError(f"cuboid method must be door_aligned or obb, got {method!r}")
     a1 /= np.linalg.norm(a1)
     u = np.asarray(up, dtype=np.float64)
-    across = toward_hinge if toward_hinge is not None else np.cross(u, n)  # image-right
+    across = toward_hinge if toward_hinge is not None else cross(u, n)  # image-right
     across = np.asarray(across, dtype=np.float64)
     ref = across if abs(a1 @ across) >= abs(a1 @ u) * np.linalg.norm(across) / np.linalg.norm(u) else u
     if a1 @ ref < 0:
         a1 = -a1
-    rot = np.column_stack([a1, np.cross(a3, a1), a3])
+    rot = np.column_stack([a1, cross(a3, a1), a3])
     local = p @ rot
     lo, hi = local.min(axis=0), local.max(axis=0)
     if front_percentile < 100.0:
