@@ -82,7 +82,8 @@ def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
         for dc in (1, -1):
             c0, c1 = max(0, -dc), min(w, w - dc)
             la, lb = lab[:-1, c0:c1], lab[1:, c0 + dc:c1 + dc]
-            r, c = np.nonzero((la >= 0) & (lb >= 0) & (la != lb))
+            # valid is where lab >= 0: its bytes are cheaper to combine than the labels.
+            r, c = np.nonzero(valid[:-1, c0:c1] & valid[1:, c0 + dc:c1 + dc] & (la != lb))
             at = r * w + c + c0
             keep = pixel_pairs_within(features, groups, at, at + w + dc)
             src.append(la[r[keep], c[keep]])
@@ -94,7 +95,8 @@ def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
             smallest = smallest_members(n4, src, dst)
             root = smallest == np.arange(n4)
             table = (np.cumsum(root) - 1)[smallest]
-            lab = np.where(lab >= 0, table.astype(np.int32)[np.maximum(lab, 0)], np.int32(-1))
+            # One gather: the label -1 of invalid pixels picks the -1 appended at the end.
+            lab = np.append(table, -1).astype(np.int32)[lab]
             return lab, int(np.count_nonzero(root))
     return lab, n4
 
