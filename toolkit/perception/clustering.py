@@ -146,7 +146,9 @@ def clusters_from_labels(labels: np.ndarray, min_cluster_size: int, max_cluster_
     lab = labels[pos]
     order = np.argsort(lab, kind="stable")
     pos, lab = pos[order], lab[order]
-    uniq, starts, counts = np.unique(lab, return_index=True, return_counts=True)
+    # lab is sorted: its runs are the labels (np.unique would sort it again).
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]]) if len(lab) else np.empty(0, np.int64)
+    counts = np.diff(np.r_[starts, len(lab)])
     keep = np.flatnonzero((counts >= min_cluster_size) & (counts <= max_cluster_size))
     keep = keep[np.argsort(-counts[keep], kind="stable")]
     ids = pos if members is None else np.asarray(members)[pos]
