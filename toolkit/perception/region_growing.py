@@ -367,7 +367,8 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
     for dr, dc in (_HALF_8 if connectivity == 8 else _HALF_4):
         c0, c1 = max(0, -dc), min(w, w - dc)
         la, lb = seg_img[:h - dr, c0:c1], seg_img[dr:, c0 + dc:c1 + dc]
-        r, c = np.nonzero((la >= 0) & (lb >= 0) & (la != lb))
+        # valid is where seg_img >= 0: its bytes are cheaper to combine than the labels.
+        r, c = np.nonzero(valid[:h - dr, c0:c1] & valid[dr:, c0 + dc:c1 + dc] & (la != lb))
         at = r * w + c + c0
         d = np.take(xyz, at, axis=1) - np.take(xyz, at + dr * w + dc, axis=1)
         d = np.sqrt((d * d).sum(axis=0)).astype(np.float64)
@@ -379,4 +380,5 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
     final = _merge_absorb(sizes, sums, np.concatenate(src), np.concatenate(dst), np.concatenate(dist),
                           distance_threshold, region_color_threshold, min_cluster_size,
                           max_cluster_size, region_neighbor_number, max_small_regions)
-    return np.where(seg_img >= 0, final[np.maximum(seg_img, 0)], -1).astype(np.int64)
+    # One gather: the label -1 of invalid pixels picks the -1 appended at the end.
+    return np.append(final, -1).astype(np.int64)[seg_img]
