@@ -28,9 +28,9 @@ from ..errors import DoorkitError
 from ..priors import prior
 from ..sensors import NoiseModel
 from .config import DoorStageConfig, with_overrides
-from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, edge_threshold,
-                         fit_edge_line, longest_runs, pixel_pitch, plane_heights_rows, run_threshold,
-                         solid_ends)
+from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, casing_ridges,
+                         column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
+                         plane_heights_rows, run_threshold, solid_ends)
 from .filters import grid_colours, row_median_filter, voxel_grid
 from .morphology import dilate4, fill_holes, row_binary_closing
 from .plane_regions import plane_regions
@@ -75,6 +75,7 @@ class Door:
     stride: int
     left: Edge | None
     right: Edge | None
+    casings: tuple = ()
 
     @property
     def normal(self) -> np.ndarray:
@@ -111,6 +112,9 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
+CASING_MIN_WIDTH = 0.03  # m
+CASING_SIDE_BAND = 0.04  # m
+CASING_MIN_STEP = 0.005  # m
 PLANE_NOISE_K = 2.0  # depth-only scans: a cell is on a plane within this many sigma of noise
 
 
@@ -238,7 +242,26 @@ class DoorDetector:
         right = self._fit_edge(pts_img[rows, last].astype(np.float64), plane,
                                bool(np.mean(bound_r[ok]) < BOUNDARY_ROWS), pitch, solid_r)
         outline = self._outline(ends, plane)
-        return Door(plane, ends, outline, filled, s, left, right)
+        casings = self._casings(height[ok], pts_img, rows, plane, pitch, sub[ok][..., 2])
+        return Door(plane, ends, outline, filled, s, left, right, casings)
+
+    def _casings(self, height: np.ndarray, pts_img: np.ndarray, rows: np.ndarray, plane: np.ndarray,
+                 pitch: float, depth: np.ndarray) -> tuple:
+        """The casing strips standing proud on both sides in the column profile of the leaf's
+        rows (door_edges.casing_ridges): height (R, W) m above the plane at rows (R,) of the
+        organised points pts_img (H, W, 3); depth (R, W) their z (m). Returns a tuple of
+        (Edge, Edge) per strip, the lines along its left and its right side (camera frame)."""
+        z = float(np.nanmedian(np.where(np.isfinite(height), depth, np.nan))) if np.isfinite(height).any() else np.nan
+        if not (np.isfinite(pitch) and np.isfinite(z) and pitch > 0 and z > 0):
+            return ()
+        ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), CASING_MIN_WIDTH,
+                               prior("door.casing_max_width"), CASING_SIDE_BAND, CASING_MIN_STEP)
+        out = []
+        for c0, c1, _ in ridges:
+            pair = [self._fit_edge(pts_img[rows, c].astype(np.float64), plane, False, pitch) for c in (c0, c1)]
+            if pair[0] is not None and pair[1] is not None:
+                out.append(tuple(pair))
+        return tuple(out)
 
     @staticmethod
     def _door_label(labels, valid=None, min_share: float = 0.15, points=None) -> int:

@@ -285,3 +285,66 @@ def run_threshold(z: np.ndarray | None, noise, base: float, k: float):
     if k <= 0 or z is None or noise is None or not noise.known:
         return base
     return noise.threshold(np.where(np.isfinite(z), z, 1.0), base, k)
+
+
+def column_profile(height: np.ndarray, min_share: float = 0.5) -> np.ndarray:
+    """(W,) float64 the median over rows of heights (R, W) (m above the plane, NaN where
+    unknown), NaN for a column known in fewer than min_share of the rows. A leaf's edges and
+    its casing run close to the image's columns, so the median over the leaf's rows brings a
+    casing a centimetre proud out of a depth noise of that size."""
+    h = np.asarray(height, dtype=np.float64)
+    known = np.isfinite(h)
+    out = np.full(h.shape[1], np.nan)
+    cols = np.flatnonzero(known.sum(axis=0) >= max(1.0, min_share * h.shape[0]))
+    if len(cols):
+        out[cols] = np.nanmedian(h[:, cols], axis=0)
+    return out
+
+
+def _box_means(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # Cumulative sums and counts of the finite values of v (W,), for means over [a, b).
+    ok = np.isfinite(v)
+    return np.r_[0.0, np.cumsum(np.where(ok, v, 0.0))], np.r_[0, np.cumsum(ok)]
+
+
+def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_width: float, side: float,
+                  threshold: float, min_share: float = 0.5) -> list[tuple[int, int, float]]:
+    """Strips of a column profile (W,) (m above the plane, NaN unknown) standing proud of the
+    surface on both sides: (first column, last column, height m) of each, highest first and
+    not overlapping. A strip is min_width to max_width (m, px_per_m pixels per metre at the
+    plane) across; its mean must exceed the mean of the `side` metres beyond either of its
+    ends by threshold (m): a casing stands proud of the wall beside it and of the leaf it
+    surrounds, whichever of the two lies deeper. Each mean needs min_share of its columns
+    known."""
+    p = np.asarray(profile, dtype=np.float64)
+    w = len(p)
+    cs, cn = _box_means(p)
+    s = max(2, int(round(side * px_per_m)))
+    widths = range(max(2, int(round(min_width * px_per_m))), max(3, int(round(max_width * px_per_m))) + 1)
+    best = []
+    c = np.arange(w)
+    for k in widths:
+        a, b = c - s, c + k + s  # side bands [a, c) and [c + k, b)
+        inside = (a >= 0) & (b <= w)
+        cc = c[inside]
+
+        def mean(lo, hi, n):
+            cnt = cn[hi] - cn[lo]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return np.where(cnt >= min_share * n, (cs[hi] - cs[lo]) / cnt, np.nan)
+
+        mid = mean(cc, cc + k, k)
+        left, right = mean(cc - s, cc, s), mean(cc + k, cc + k + s, s)
+        with np.errstate(invalid="ignore"):
+            score = mid - np.fmax(left, right)
+            score[np.isnan(left) | np.isnan(right)] = np.nan
+        hit = np.flatnonzero(score > threshold)
+        best.extend(zip(cc[hit].tolist(), (cc[hit] + k - 1).tolist(), score[hit].tolist()))
+    best.sort(key=lambda r: -r[2])
+    taken = np.zeros(w, dtype=bool)
+    out = []
+    for c0, c1, h in best:
+        if not taken[c0:c1 + 1].any():
+            taken[c0:c1 + 1] = True
+            out.append((c0, c1, h))
+    return out

@@ -25,6 +25,7 @@ import warnings
 import numpy as np
 
 from ..priors import prior
+from dataclasses import replace
 
 # World priors (toolkit/priors.py holds their meaning and source).
 LATCH_EDGE_MAX = prior("door.latch_edge_max")
@@ -45,6 +46,47 @@ MIN_REACH_DIFFERENCE = 0.01  # m: the latch side reaches >= 1.5 cm farther from 
 STANDING_SHARE = 0.5  # of the handle's median height: a bar's or housing's front, not the leaf's noise
 MOUNT_SHARE = 0.5  # off-colour share that marks the end with the rosette
 MOUNT_CONTRAST = 0.3  # ... when the other end's share is lower by at least this
+
+
+CASING_INSIDE = 0.02  # m: a casing strip this far inside a found edge is the leaf's boundary
+HANDLE_CLEARANCE = 0.005  # m: a strip this close to the handle's points is the handle, not a casing
+
+
+def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
+    """The door with each vertical edge taken from the casing strip (door.casings) nearest
+    the handle on that side, where the strip lies between the handle and the edge found (or
+    that edge is missing or clipped) by at least CASING_INSIDE. centre (3,) the handle's
+    centre, handle_points (N, 3) its cluster. A leaf the colour of its wall, recessed in it
+    by less than the depth noise, merges with the wall into one region whose runs end at
+    the wall's far end or where the data ends; the casing round the leaf, standing proud of
+    both, marks the leaf's edge there. Strips reaching within HANDLE_CLEARANCE of the
+    handle's points are left out (a vertical pull bar stands proud too)."""
+    if not door.casings:
+        return door
+    edges = {"left": door.left, "right": door.right}
+    for name, sign, inner in (("left", -1.0, 1), ("right", 1.0, 0)):
+        best = None
+        for strip in door.casings:
+            a = door.across(strip[0])
+            pos = [sign * float((e.point_at_height_of(centre) - centre) @ a) for e in strip]
+            reach = sign * (handle_points - centre) @ a
+            if min(pos) <= float(reach.max()) + HANDLE_CLEARANCE:
+                continue  # on the handle, or on the other side of it
+            line = strip[inner]
+            if best is None or pos[inner] < best[0]:
+                best = (pos[inner], line)
+        if best is None:
+            continue
+        e = edges[name]
+        if e is None or e.clipped:
+            edges[name] = best[1]
+            continue
+        found = sign * float((e.point_at_height_of(centre) - centre) @ door.across(e))
+        if found > best[0] + CASING_INSIDE:
+            edges[name] = best[1]
+    if edges["left"] is door.left and edges["right"] is door.right:
+        return door
+    return replace(door, left=edges["left"], right=edges["right"])
 
 
 def side_from_edges(door, centre: np.ndarray) -> str | None:

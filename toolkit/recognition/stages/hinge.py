@@ -2,7 +2,7 @@
 (recognition.hinge_side), for the recognised handle type."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,7 +41,10 @@ class HingeStage:
         self.proud = HandleExtractor(config)
 
     def run(self, obs: Observation, handle_type: str) -> Hinge:
-        door, cub = obs.door, obs.cuboid
+        cub = obs.cuboid
+        door = hs.leaf_within_casings(obs.door, cub.center, obs.handle.points)
+        if door is not obs.door:
+            obs = replace(obs, door=door)
         side = None
         if handle_type == "push_bar":
             if obs.cloud is not None:
