@@ -125,6 +125,22 @@ _prior("door.casing_max_width", 0.12, "m",
        "more of the leaf than this: backsets are 55-100 mm and the handle stands in the middle of the view)",
        "no published bound (DIN 18101 sizes openings, not casings); survey of catalogue architraves: "
        "45-95 mm in UK and European ranges, 2 1/4-3 1/2 in (57-89 mm) US casing, up to 4 1/2 in (114 mm)")
+_prior("door.casing_min_width", 0.03, "m",
+       "door casings (architraves) and the frame faces around a leaf are strips at least this wide (a strip "
+       "proud of the wall and the leaf that is narrower is no casing)",
+       "survey of catalogue architraves: 45-95 mm in UK and European ranges, 2 1/4-3 1/2 in (57-89 mm) US "
+       "casing; steel frames' faces from 1 in (25 mm) to 2 in (51 mm); 30 mm, below the architraves, for the "
+       "blur a depth noise's median leaves at a strip's sides")
+_prior("door.casing_min_step", 0.01, "m",
+       "a casing (architrave) stands at least this proud of the wall beside it and of the leaf it surrounds "
+       "(a leaf closes flush with or behind the wall's face)",
+       "catalogue architraves are 12-25 mm thick (UK 14.5-25 mm, US casing 11/16-3/4 in, 17-19 mm), fixed on "
+       "the wall's face; leaves sit in the frame's rebate at or behind that face")
+_prior("door.leaf_min_width", 0.5, "m",
+       "a door leaf is at least this wide between its casings, so two casing strips closer than this do not "
+       "bound one leaf",
+       "DIN 18101: the narrowest nominal leaf is 610 mm (Baurichtmass 625 mm); US interior doors start at "
+       "24 in (610 mm); 0.5 m leaves margin for a leaf seen turned")
 _prior("door.latch_edge_max", 0.3, "m",
        "a handle's centre lies within this of the door's latch edge, so the hinge edge is the farther one",
        "DIN 18251 mortice locks: backsets (Dornmass, lock edge to spindle) of 55-100 mm, 55 mm for "

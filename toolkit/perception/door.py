@@ -112,9 +112,9 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
-CASING_MIN_WIDTH = 0.03  # m
-CASING_SIDE_BAND = 0.04  # m
-CASING_MIN_STEP = 0.005  # m
+CASING_SIDE_BAND = 0.04  # m beyond a casing strip either side: the surfaces it stands proud of
+# Half the smallest step a casing makes: the profile's mean over a strip blurs at its sides.
+CASING_STEP_SHARE = 0.5
 PLANE_NOISE_K = 2.0  # depth-only scans: a cell is on a plane within this many sigma of noise
 
 
@@ -254,8 +254,9 @@ class DoorDetector:
         z = float(np.nanmedian(np.where(np.isfinite(height), depth, np.nan))) if np.isfinite(height).any() else np.nan
         if not (np.isfinite(pitch) and np.isfinite(z) and pitch > 0 and z > 0):
             return ()
-        ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), CASING_MIN_WIDTH,
-                               prior("door.casing_max_width"), CASING_SIDE_BAND, CASING_MIN_STEP)
+        ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), prior("door.casing_min_width"),
+                               prior("door.casing_max_width"), CASING_SIDE_BAND,
+                               CASING_STEP_SHARE * prior("door.casing_min_step"))
         out = []
         for c0, c1, _ in ridges:
             pair = [self._fit_edge(pts_img[rows, c].astype(np.float64), plane, False, pitch) for c in (c0, c1)]

@@ -310,8 +310,8 @@ def _box_means(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_width: float, side: float,
                   threshold: float, min_share: float = 0.5) -> list[tuple[int, int, float]]:
     """Strips of a column profile (W,) (m above the plane, NaN unknown) standing proud of the
-    surface on both sides: (first column, last column, height m) of each, highest first and
-    not overlapping. A strip is min_width to max_width (m, px_per_m pixels per metre at the
+    surface on both sides: (first column, last column, height m over the mean of its two
+    sides) of each, highest first and not overlapping. A strip is min_width to max_width (m, px_per_m pixels per metre at the
     plane) across; its mean must exceed the mean of the `side` metres beyond either of its
     ends by threshold (m): a casing stands proud of the wall beside it and of the leaf it
     surrounds, whichever of the two lies deeper. Each mean needs min_share of its columns
@@ -336,10 +336,11 @@ def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_wi
         mid = mean(cc, cc + k, k)
         left, right = mean(cc - s, cc, s), mean(cc + k, cc + k + s, s)
         with np.errstate(invalid="ignore"):
-            score = mid - np.fmax(left, right)
-            score[np.isnan(left) | np.isnan(right)] = np.nan
-        hit = np.flatnonzero(score > threshold)
-        best.extend(zip(cc[hit].tolist(), (cc[hit] + k - 1).tolist(), score[hit].tolist()))
+            hit = np.flatnonzero(mid - np.fmax(left, right) > threshold)
+        # Ranked by the step over both sides' mean: a strip's true extent leaves no part of
+        # it in either side band, where the step over the higher side alone may tie.
+        rank = mid[hit] - 0.5 * (left[hit] + right[hit])
+        best.extend(zip(cc[hit].tolist(), (cc[hit] + k - 1).tolist(), rank.tolist()))
     best.sort(key=lambda r: -r[2])
     taken = np.zeros(w, dtype=bool)
     out = []

@@ -21,14 +21,15 @@ Sides are "left" / "right" of the image.
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
 from ..priors import prior
-from dataclasses import replace
 
 # World priors (toolkit/priors.py holds their meaning and source).
 LATCH_EDGE_MAX = prior("door.latch_edge_max")
+LEAF_MIN_WIDTH = prior("door.leaf_min_width")
 LATCH_HOUSING_MIN = prior("push_bar.latch_housing_min")
 MAX_HOUSING = prior("push_bar.max_housing")
 BAND_HALF_WIDTH = prior("push_bar.band_half_width")
@@ -52,41 +53,64 @@ CASING_INSIDE = 0.02  # m: a casing strip this far inside a found edge is the le
 HANDLE_CLEARANCE = 0.005  # m: a strip this close to the handle's points is the handle, not a casing
 
 
+def casing_offsets(door, centre: np.ndarray, handle_points: np.ndarray) -> list[tuple[tuple, float, float]]:
+    """(strip, left side, right side) for each casing strip of the door (door.casings: (Edge,
+    Edge) along its left and right sides), the sides as signed offsets (m, image-right
+    positive) from the handle centre (3,) at its height; strips reaching within
+    HANDLE_CLEARANCE of the handle's points (N, 3) are left out (a vertical pull bar stands
+    proud too)."""
+    out = []
+    for strip in door.casings:
+        a = door.across(strip[0])
+        lo, hi = (float((e.point_at_height_of(centre) - centre) @ a) for e in strip)
+        reach = (handle_points - centre) @ a
+        if hi < float(reach.min()) - HANDLE_CLEARANCE or lo > float(reach.max()) + HANDLE_CLEARANCE:
+            out.append((strip, lo, hi))
+    return out
+
+
 def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
     """The door with each vertical edge taken from the casing strip (door.casings) nearest
-    the handle on that side, where the strip lies between the handle and the edge found (or
-    that edge is missing or clipped) by at least CASING_INSIDE. centre (3,) the handle's
-    centre, handle_points (N, 3) its cluster. A leaf the colour of its wall, recessed in it
-    by less than the depth noise, merges with the wall into one region whose runs end at
-    the wall's far end or where the data ends; the casing round the leaf, standing proud of
-    both, marks the leaf's edge there. Strips reaching within HANDLE_CLEARANCE of the
-    handle's points are left out (a vertical pull bar stands proud too)."""
-    if not door.casings:
-        return door
+    the handle (centre (3,), cluster (N, 3)) on that side, where the strip lies between the
+    handle and the edge found by at least CASING_INSIDE, or that edge is missing, clipped or
+    on the handle's other side. A leaf the colour of its wall, recessed in it by less than
+    the depth noise, merges with the wall into one region whose runs end at the wall's far
+    end or where the data ends; the casing round the leaf, standing proud of both, marks the
+    leaf's edge there."""
+    strips = casing_offsets(door, centre, handle_points)
     edges = {"left": door.left, "right": door.right}
-    for name, sign, inner in (("left", -1.0, 1), ("right", 1.0, 0)):
-        best = None
-        for strip in door.casings:
-            a = door.across(strip[0])
-            pos = [sign * float((e.point_at_height_of(centre) - centre) @ a) for e in strip]
-            reach = sign * (handle_points - centre) @ a
-            if min(pos) <= float(reach.max()) + HANDLE_CLEARANCE:
-                continue  # on the handle, or on the other side of it
-            line = strip[inner]
-            if best is None or pos[inner] < best[0]:
-                best = (pos[inner], line)
-        if best is None:
+    for name, sign in (("left", -1.0), ("right", 1.0)):
+        # The strip's side facing the handle: its right side for the leaf's left edge.
+        near = [(-hi, strip[1]) if sign < 0 else (lo, strip[0]) for strip, lo, hi in strips]
+        near = [c for c in near if c[0] > 0]
+        if not near:
             continue
+        dist, line = min(near, key=lambda c: c[0])
         e = edges[name]
-        if e is None or e.clipped:
-            edges[name] = best[1]
-            continue
-        found = sign * float((e.point_at_height_of(centre) - centre) @ door.across(e))
-        if found > best[0] + CASING_INSIDE:
-            edges[name] = best[1]
+        if e is not None and not e.clipped:
+            found = sign * float((e.point_at_height_of(centre) - centre) @ door.across(e))
+            # An edge on the handle's other side bounds a region that is not the handle's
+            # leaf (the wall beside it, of its colour): the casing bounds the leaf.
+            if 0 <= found <= dist + CASING_INSIDE:
+                continue
+        edges[name] = line
     if edges["left"] is door.left and edges["right"] is door.right:
         return door
     return replace(door, left=edges["left"], right=edges["right"])
+
+
+def handle_off_leaf(door, centre: np.ndarray, handle_points: np.ndarray) -> bool:
+    """True when casing strips (casing_offsets) at least a leaf's width apart
+    (door.leaf_min_width) stand on one side of the handle (centre (3,), cluster (N, 3)) and
+    none on its other side: the two casings of one leaf, with the handle cluster beyond them
+    on the wall. The hinge is then not read from that cluster."""
+    strips = casing_offsets(door, centre, handle_points)
+    if len(strips) < 2:
+        return False
+    on_right, on_left = all(s[1] > 0 for s in strips), all(s[2] < 0 for s in strips)
+    # The leaf between the innermost sides of the two outermost strips.
+    width = max(s[1] for s in strips) - min(s[2] for s in strips)
+    return (on_right or on_left) and width >= LEAF_MIN_WIDTH
 
 
 def side_from_edges(door, centre: np.ndarray) -> str | None:
@@ -106,12 +130,15 @@ def side_from_edges(door, centre: np.ndarray) -> str | None:
     return None
 
 
-def missing_hinge(door, side: str | None, edge) -> list[str]:
-    """The "key: reason" entries (Recognition.missing) for a hinge side (None: undecided)
-    and a hinge edge (None: not in view) that the scan cannot give."""
+OFF_LEAF = "the handle cluster lies beyond the leaf's casings, on the wall"
+
+
+def missing_hinge(door, side: str | None, edge, reason: str | None = None) -> list[str]:
+    """The "key: reason" entries (Recognition.missing) for a hinge side (None: undecided,
+    for `reason` when given) and a hinge edge (None: not in view) that the scan cannot give."""
     out = []
     if side is None:
-        out.append("hinge_side: no door edge in view and the handle's shape does not tell")
+        out.append("hinge_side: " + (reason or "no door edge in view and the handle's shape does not tell"))
     if edge is None:
         seen = any(e is not None and not e.clipped for e in (door.left, door.right))
         out.append("door_axis: " + ("the hinge-side door edge is not in view" if seen else "no door edge in view"))

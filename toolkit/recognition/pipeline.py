@@ -207,7 +207,7 @@ class DoorPipeline:
         """The hinge and parameters stages into res."""
         hinge: Hinge = self.stages["hinge"].run(obs, label)
         res.hinge_side = hinge.side
-        res.missing += hs.missing_hinge(obs.door, hinge.side, hinge.edge)
+        res.missing += hs.missing_hinge(obs.door, hinge.side, hinge.edge, hinge.reason)
         p = self.stages["parameters"].run(obs, label, hinge, nn)
         chosen = p.chosen
         res.rules = {k: {"rotation_center": None if r.rotation_center is None else r.rotation_center.tolist(),

@@ -19,10 +19,12 @@ BORDER_PX = 3  # points this close to the image's border may belong to a housing
 class Hinge:
     """side: 'left' | 'right' of the image, None when neither the door's edges nor the
     handle's shape tell; edge: the door's Edge on that side (camera optical frame), None when
-    the door stage did not find it or it is clipped by the end of the data."""
+    the door stage did not find it or it is clipped by the end of the data; reason: why side
+    is None when the scan shows more than that no edge is in view (hinge_side.missing_hinge)."""
 
     side: str | None
     edge: Edge | None
+    reason: str | None = None
 
 
 class HingeStage:
@@ -42,6 +44,8 @@ class HingeStage:
 
     def run(self, obs: Observation, handle_type: str) -> Hinge:
         cub = obs.cuboid
+        if hs.handle_off_leaf(obs.door, cub.center, obs.handle.points):
+            return Hinge(None, None, hs.OFF_LEAF)
         door = hs.leaf_within_casings(obs.door, cub.center, obs.handle.points)
         if door is not obs.door:
             obs = replace(obs, door=door)
