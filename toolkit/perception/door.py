@@ -9,7 +9,10 @@ Steps, all in the camera optical frame (x right, y down, z forward, metres):
 4. outline: convex or concave hull of the projected points;
 5. the two vertical edges: per image row the extreme door pixel on each side, a RANSAC
    3-D line through each side's edge points, its direction made parallel to the plane and
-   pointing up in the image (-y). The hinge axis is the edge away from the handle.
+   pointing up in the image (-y). The hinge axis is the edge away from the handle;
+6. casings (organised scans): strips standing proud on both sides in the median height profile
+   of the leaf's rows (door_edges.casing_ridges), the lines along their two sides; where the
+   leaf merges with a wall of its colour they mark its edges (recognition.hinge_side).
 A depth-only organised scan (no colours) takes plane regions instead of colour regions in
 step 1 (`plane_regions`: connected pieces of RANSAC planes, the on-plane test widened with
 the sensor's depth noise); the rest is the same. Unorganised clouds are normally projected
@@ -66,7 +69,9 @@ class Door:
     """plane (4,) (a, b, c, d), unit normal toward the sensor (n.p + d > 0 in front);
     region_mask (h, w) bool on the strided grid (stride `stride`) with holes filled;
     points (N, 3) door points at full resolution; outline (M, 3) hull vertices on the plane;
-    left, right: the image-left and image-right edges (Edge or None)."""
+    left, right: the image-left and image-right edges (Edge or None); casings: per casing
+    strip found, (Edge, Edge) along its image-left and image-right sides (not clipped; empty
+    for an unorganised cloud)."""
 
     plane: np.ndarray
     points: np.ndarray

@@ -28,8 +28,10 @@ class Hinge:
 
 
 class HingeStage:
-    """run(observation, handle_type) -> Hinge. The hinge is the vertical edge away from the
-    handle; for push bars (centred on the door) the side of the shorter end housing, the
+    """run(observation, handle_type) -> Hinge. The door's edges are first corrected from its
+    casing strips (hinge_side.leaf_within_casings: a leaf merged with a wall of its colour);
+    a handle cluster beyond both casings of a leaf gives no side (hinge_side.handle_off_leaf).
+    The hinge is the vertical edge away from the handle; for push bars (centred on the door) the side of the shorter end housing, the
     latch housing being the long one, measured along the bar's line in all the points proud
     of the door, else in the handle cluster; for levers without a door edge in view, when
     their rosette shows in colour at one end or they have a clear neck, the side their free
