@@ -100,17 +100,19 @@ def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
 
 
 def handle_off_leaf(door, centre: np.ndarray, handle_points: np.ndarray) -> bool:
-    """True when casing strips (casing_offsets) at least a leaf's width apart
-    (door.leaf_min_width) stand on one side of the handle (centre (3,), cluster (N, 3)) and
-    none on its other side: the two casings of one leaf, with the handle cluster beyond them
+    """True when all casing strips (casing_offsets) stand on one side of the handle (centre
+    (3,), cluster (N, 3)) and the two nearest it are at least a leaf's width apart
+    (door.leaf_min_width): the two casings of one leaf, with the handle cluster beyond them
     on the wall. The hinge is then not read from that cluster."""
     strips = casing_offsets(door, centre, handle_points)
     if len(strips) < 2:
         return False
-    on_right, on_left = all(s[1] > 0 for s in strips), all(s[2] < 0 for s in strips)
-    # The leaf between the innermost sides of the two outermost strips.
-    width = max(s[1] for s in strips) - min(s[2] for s in strips)
-    return (on_right or on_left) and width >= LEAF_MIN_WIDTH
+    for sign in (-1.0, 1.0):
+        # Each strip's near and far side as distances from the handle, on this side only.
+        span = sorted(sorted((sign * lo, sign * hi)) for _, lo, hi in strips)
+        if span[0][0] > 0:
+            return span[1][0] - span[0][1] >= LEAF_MIN_WIDTH
+    return False
 
 
 def side_from_edges(door, centre: np.ndarray) -> str | None:
