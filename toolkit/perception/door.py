@@ -32,7 +32,7 @@ from ..priors import prior
 from ..sensors import NoiseModel
 from .config import DoorStageConfig, with_overrides
 from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, casing_ridges,
-                         column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
+                         column_line, column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
                          plane_heights_rows, run_threshold, solid_ends)
 from .filters import grid_colours, row_median_filter, voxel_grid
 from .morphology import dilate4, fill_holes, row_binary_closing
@@ -264,9 +264,9 @@ class DoorDetector:
                                CASING_STEP_SHARE * prior("door.casing_min_step"))
         out = []
         for c0, c1, _ in ridges:
-            pair = [self._fit_edge(pts_img[rows, c].astype(np.float64), plane, False, pitch) for c in (c0, c1)]
+            pair = [column_line(pts_img[rows, c].astype(np.float64), plane) for c in (c0, c1)]
             if pair[0] is not None and pair[1] is not None:
-                out.append(tuple(pair))
+                out.append(tuple(Edge(*line) for line in pair))
         return tuple(out)
 
     @staticmethod

@@ -105,6 +105,20 @@ def fit_edge_line(points: np.ndarray, plane: np.ndarray, threshold: float, solid
     return point, direction, q[inl]
 
 
+def column_line(points: np.ndarray, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The line of one image column's points (N, 3) on the plane (4,): put on the plane along
+    their rays (onto_plane_along_rays), which leaves them on the line where the plane meets the
+    column's plane of rays, whatever their depth noise; (point (3,), unit direction (3,) up in
+    the image (-y), the points on the plane (M, 3)), or None for fewer than 5 usable points."""
+    q = onto_plane_along_rays(points, plane)
+    q = q[np.isfinite(q).all(axis=1)]
+    if len(q) < 5:
+        return None
+    point = q.mean(axis=0)
+    direction = np.linalg.svd(q - point, full_matrices=False)[2][0]
+    return point, (-direction if direction[1] > 0 else direction), q
+
+
 def longest_runs(on: np.ndarray, passable: np.ndarray | None = None, data_ends: tuple | None = None,
                  min_share: float = INNER_RUN_SHARE) -> tuple[np.ndarray, np.ndarray]:
     """Per row of on (R, W) bool, the first and last column of its longest run of True (the
@@ -293,11 +307,14 @@ def column_profile(height: np.ndarray, min_share: float = 0.5) -> np.ndarray:
     its casing run close to the image's columns, so the median over the leaf's rows brings a
     casing a centimetre proud out of a depth noise of that size."""
     h = np.asarray(height, dtype=np.float64)
-    known = np.isfinite(h)
+    n = np.isfinite(h).sum(axis=0)
     out = np.full(h.shape[1], np.nan)
-    cols = np.flatnonzero(known.sum(axis=0) >= max(1.0, min_share * h.shape[0]))
+    cols = np.flatnonzero(n >= max(1.0, min_share * h.shape[0]))
     if len(cols):
-        out[cols] = np.nanmedian(h[:, cols], axis=0)
+        # np.nanmedian's value, from one sort (NaN sorts last) instead of its per-column path.
+        srt = np.sort(h[:, cols], axis=0)
+        k = n[cols]
+        out[cols] = 0.5 * (srt[(k - 1) // 2, np.arange(len(cols))] + srt[k // 2, np.arange(len(cols))])
     return out
 
 
