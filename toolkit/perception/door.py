@@ -9,7 +9,10 @@ Steps, all in the camera optical frame (x right, y down, z forward, metres):
 4. outline: convex or concave hull of the projected points;
 5. the two vertical edges: per image row the extreme door pixel on each side, a RANSAC
    3-D line through each side's edge points, its direction made parallel to the plane and
-   pointing up in the image (-y). The hinge axis is the edge away from the handle.
+   pointing up in the image (-y). The hinge axis is the edge away from the handle;
+6. casings (organised scans): strips standing proud on both sides in the median height profile
+   of the leaf's rows (door_edges.casing_ridges), the lines along their two sides; where the
+   leaf merges with a wall of its colour they mark its edges (recognition.hinge_side).
 A depth-only organised scan (no colours) takes plane regions instead of colour regions in
 step 1 (`plane_regions`: connected pieces of RANSAC planes, the on-plane test widened with
 the sensor's depth noise); the rest is the same. Unorganised clouds are normally projected
@@ -29,9 +32,9 @@ from ..geometry.vectors import cross
 from ..priors import prior
 from ..sensors import NoiseModel
 from .config import DoorStageConfig, with_overrides
-from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, edge_threshold,
-                         fit_edge_line, longest_runs, pixel_pitch, plane_heights_rows, run_threshold,
-                         solid_ends)
+from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, casing_ridges,
+                         column_line, column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
+                         plane_heights_rows, run_threshold, solid_ends)
 from .filters import grid_colours, row_median_filter, voxel_grid
 from .morphology import dilate4, fill_holes, row_binary_closing
 from .plane_regions import plane_regions
@@ -67,7 +70,9 @@ class Door:
     """plane (4,) (a, b, c, d), unit normal toward the sensor (n.p + d > 0 in front);
     region_mask (h, w) bool on the strided grid (stride `stride`) with holes filled;
     points (N, 3) door points at full resolution; outline (M, 3) hull vertices on the plane;
-    left, right: the image-left and image-right edges (Edge or None)."""
+    left, right: the image-left and image-right edges (Edge or None); casings: per casing
+    strip found, (Edge, Edge) along its image-left and image-right sides (not clipped; empty
+    for an unorganised cloud)."""
 
     plane: np.ndarray
     points: np.ndarray
@@ -76,6 +81,7 @@ class Door:
     stride: int
     left: Edge | None
     right: Edge | None
+    casings: tuple = ()
 
     @property
     def normal(self) -> np.ndarray:
@@ -112,6 +118,9 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
+CASING_SIDE_BAND = 0.04  # m beyond a casing strip either side: the surfaces it stands proud of
+# Half the smallest step a casing makes: the profile's mean over a strip blurs at its sides.
+CASING_STEP_SHARE = 0.5
 PLANE_NOISE_K = 2.0  # depth-only scans: a cell is on a plane within this many sigma of noise
 
 
@@ -239,7 +248,27 @@ class DoorDetector:
         right = self._fit_edge(pts_img[rows, last].astype(np.float64), plane,
                                bool(np.mean(bound_r[ok]) < BOUNDARY_ROWS), pitch, solid_r)
         outline = self._outline(ends, plane)
-        return Door(plane, ends, outline, filled, s, left, right)
+        casings = self._casings(height[ok], pts_img, rows, plane, pitch, sub[ok][..., 2])
+        return Door(plane, ends, outline, filled, s, left, right, casings)
+
+    def _casings(self, height: np.ndarray, pts_img: np.ndarray, rows: np.ndarray, plane: np.ndarray,
+                 pitch: float, depth: np.ndarray) -> tuple:
+        """The casing strips standing proud on both sides in the column profile of the leaf's
+        rows (door_edges.casing_ridges): height (R, W) m above the plane at rows (R,) of the
+        organised points pts_img (H, W, 3); depth (R, W) their z (m). Returns a tuple of
+        (Edge, Edge) per strip, the lines along its left and its right side (camera frame)."""
+        z = float(np.nanmedian(np.where(np.isfinite(height), depth, np.nan))) if np.isfinite(height).any() else np.nan
+        if not (np.isfinite(pitch) and np.isfinite(z) and pitch > 0 and z > 0):
+            return ()
+        ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), prior("door.casing_min_width"),
+                               prior("door.casing_max_width"), CASING_SIDE_BAND,
+                               CASING_STEP_SHARE * prior("door.casing_min_step"))
+        out = []
+        for c0, c1, _ in ridges:
+            pair = [column_line(pts_img[rows, c].astype(np.float64), plane) for c in (c0, c1)]
+            if pair[0] is not None and pair[1] is not None:
+                out.append(tuple(Edge(*line) for line in pair))
+        return tuple(out)
 
     @staticmethod
     def _door_label(labels, valid=None, min_share: float = 0.15, points=None) -> int:

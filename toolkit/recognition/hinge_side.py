@@ -21,6 +21,7 @@ Sides are "left" / "right" of the image.
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from ..priors import prior
 
 # World priors (toolkit/priors.py holds their meaning and source).
 LATCH_EDGE_MAX = prior("door.latch_edge_max")
+LEAF_MIN_WIDTH = prior("door.leaf_min_width")
 LATCH_HOUSING_MIN = prior("push_bar.latch_housing_min")
 MAX_HOUSING = prior("push_bar.max_housing")
 BAND_HALF_WIDTH = prior("push_bar.band_half_width")
@@ -47,6 +49,72 @@ MOUNT_SHARE = 0.5  # off-colour share that marks the end with the rosette
 MOUNT_CONTRAST = 0.3  # ... when the other end's share is lower by at least this
 
 
+CASING_INSIDE = 0.02  # m: a casing strip this far inside a found edge is the leaf's boundary
+HANDLE_CLEARANCE = 0.005  # m: a strip this close to the handle's points is the handle, not a casing
+
+
+def casing_offsets(door, centre: np.ndarray, handle_points: np.ndarray) -> list[tuple[tuple, float, float]]:
+    """(strip, left side, right side) for each casing strip of the door (door.casings: (Edge,
+    Edge) along its left and right sides), the sides as signed offsets (m, image-right
+    positive) from the handle centre (3,) at its height; strips reaching within
+    HANDLE_CLEARANCE of the handle's points (N, 3) are left out (a vertical pull bar stands
+    proud too)."""
+    out = []
+    for strip in door.casings:
+        a = door.across(strip[0])
+        lo, hi = (float((e.point_at_height_of(centre) - centre) @ a) for e in strip)
+        reach = (handle_points - centre) @ a
+        if hi < float(reach.min()) - HANDLE_CLEARANCE or lo > float(reach.max()) + HANDLE_CLEARANCE:
+            out.append((strip, lo, hi))
+    return out
+
+
+def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
+    """The door with each vertical edge taken from the casing strip (door.casings) nearest
+    the handle (centre (3,), cluster (N, 3)) on that side, where the strip lies between the
+    handle and the edge found by at least CASING_INSIDE, or that edge is missing, clipped or
+    on the handle's other side. A leaf the colour of its wall, recessed in it by less than
+    the depth noise, merges with the wall into one region whose runs end at the wall's far
+    end or where the data ends; the casing round the leaf, standing proud of both, marks the
+    leaf's edge there."""
+    strips = casing_offsets(door, centre, handle_points)
+    edges = {"left": door.left, "right": door.right}
+    for name, sign in (("left", -1.0), ("right", 1.0)):
+        # The strip's side facing the handle: its right side for the leaf's left edge.
+        near = [(-hi, strip[1]) if sign < 0 else (lo, strip[0]) for strip, lo, hi in strips]
+        near = [c for c in near if c[0] > 0]
+        if not near:
+            continue
+        dist, line = min(near, key=lambda c: c[0])
+        e = edges[name]
+        if e is not None and not e.clipped:
+            found = sign * float((e.point_at_height_of(centre) - centre) @ door.across(e))
+            # An edge on the handle's other side bounds a region that is not the handle's
+            # leaf (the wall beside it, of its colour): the casing bounds the leaf.
+            if 0 <= found <= dist + CASING_INSIDE:
+                continue
+        edges[name] = line
+    if edges["left"] is door.left and edges["right"] is door.right:
+        return door
+    return replace(door, left=edges["left"], right=edges["right"])
+
+
+def handle_off_leaf(door, centre: np.ndarray, handle_points: np.ndarray) -> bool:
+    """True when all casing strips (casing_offsets) stand on one side of the handle (centre
+    (3,), cluster (N, 3)) and the two nearest it are at least a leaf's width apart
+    (door.leaf_min_width): the two casings of one leaf, with the handle cluster beyond them
+    on the wall. The hinge is then not read from that cluster."""
+    strips = casing_offsets(door, centre, handle_points)
+    if len(strips) < 2:
+        return False
+    for sign in (-1.0, 1.0):
+        # Each strip's near and far side as distances from the handle, on this side only.
+        span = sorted(sorted((sign * lo, sign * hi)) for _, lo, hi in strips)
+        if span[0][0] > 0:
+            return span[1][0] - span[0][1] >= LEAF_MIN_WIDTH
+    return False
+
+
 def side_from_edges(door, centre: np.ndarray) -> str | None:
     """The hinge is the vertical edge away from the handle centre (3,). With one edge found,
     its distance tells which one it is. Edges clipped by the image border (the leaf goes on
@@ -64,12 +132,15 @@ def side_from_edges(door, centre: np.ndarray) -> str | None:
     return None
 
 
-def missing_hinge(door, side: str | None, edge) -> list[str]:
-    """The "key: reason" entries (Recognition.missing) for a hinge side (None: undecided)
-    and a hinge edge (None: not in view) that the scan cannot give."""
+OFF_LEAF = "the handle cluster lies beyond the leaf's casings, on the wall"
+
+
+def missing_hinge(door, side: str | None, edge, reason: str | None = None) -> list[str]:
+    """The "key: reason" entries (Recognition.missing) for a hinge side (None: undecided,
+    for `reason` when given) and a hinge edge (None: not in view) that the scan cannot give."""
     out = []
     if side is None:
-        out.append("hinge_side: no door edge in view and the handle's shape does not tell")
+        out.append("hinge_side: " + (reason or "no door edge in view and the handle's shape does not tell"))
     if edge is None:
         seen = any(e is not None and not e.clipped for e in (door.left, door.right))
         out.append("door_axis: " + ("the hinge-side door edge is not in view" if seen else "no door edge in view"))

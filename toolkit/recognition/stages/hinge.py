@@ -2,7 +2,7 @@
 (recognition.hinge_side), for the recognised handle type."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -19,15 +19,19 @@ BORDER_PX = 3  # points this close to the image's border may belong to a housing
 class Hinge:
     """side: 'left' | 'right' of the image, None when neither the door's edges nor the
     handle's shape tell; edge: the door's Edge on that side (camera optical frame), None when
-    the door stage did not find it or it is clipped by the end of the data."""
+    the door stage did not find it or it is clipped by the end of the data; reason: why side
+    is None when the scan shows more than that no edge is in view (hinge_side.missing_hinge)."""
 
     side: str | None
     edge: Edge | None
+    reason: str | None = None
 
 
 class HingeStage:
-    """run(observation, handle_type) -> Hinge. The hinge is the vertical edge away from the
-    handle; for push bars (centred on the door) the side of the shorter end housing, the
+    """run(observation, handle_type) -> Hinge. The door's edges are first corrected from its
+    casing strips (hinge_side.leaf_within_casings: a leaf merged with a wall of its colour);
+    a handle cluster beyond both casings of a leaf gives no side (hinge_side.handle_off_leaf).
+    The hinge is the vertical edge away from the handle; for push bars (centred on the door) the side of the shorter end housing, the
     latch housing being the long one, measured along the bar's line in all the points proud
     of the door, else in the handle cluster; for levers without a door edge in view, when
     their rosette shows in colour at one end or they have a clear neck, the side their free
@@ -41,7 +45,12 @@ class HingeStage:
         self.proud = HandleExtractor(config)
 
     def run(self, obs: Observation, handle_type: str) -> Hinge:
-        door, cub = obs.door, obs.cuboid
+        cub = obs.cuboid
+        if hs.handle_off_leaf(obs.door, cub.center, obs.handle.points):
+            return Hinge(None, None, hs.OFF_LEAF)
+        door = hs.leaf_within_casings(obs.door, cub.center, obs.handle.points)
+        if door is not obs.door:
+            obs = replace(obs, door=door)
         side = None
         if handle_type == "push_bar":
             if obs.cloud is not None:
