@@ -257,7 +257,8 @@ class DoorDetector:
         rows (door_edges.casing_ridges): height (R, W) m above the plane at rows (R,) of the
         organised points pts_img (H, W, 3); depth (R, W) their z (m). Returns a tuple of
         (Edge, Edge) per strip, the lines along its left and its right side (camera frame)."""
-        z = float(np.nanmedian(np.where(np.isfinite(height), depth, np.nan))) if np.isfinite(height).any() else np.nan
+        known = depth[np.isfinite(height) & np.isfinite(depth)]
+        z = float(np.median(known)) if len(known) else np.nan
         if not (np.isfinite(pitch) and np.isfinite(z) and pitch > 0 and z > 0):
             return ()
         ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), prior("door.casing_min_width"),

@@ -337,27 +337,25 @@ def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_wi
     w = len(p)
     cs, cn = _box_means(p)
     s = max(2, int(round(side * px_per_m)))
-    widths = range(max(2, int(round(min_width * px_per_m))), max(3, int(round(max_width * px_per_m))) + 1)
-    best = []
-    c = np.arange(w)
-    for k in widths:
-        a, b = c - s, c + k + s  # side bands [a, c) and [c + k, b)
-        inside = (a >= 0) & (b <= w)
-        cc = c[inside]
+    widths = np.arange(max(2, int(round(min_width * px_per_m))), max(3, int(round(max_width * px_per_m))) + 1)
+    # Every (width, first column) whose side bands [c - s, c) and [c + k, c + k + s) fit in
+    # the profile, widths first and columns rising within each (the order ties keep).
+    kk, c = np.nonzero((np.arange(w) >= s) & (np.arange(w) + widths[:, None] + s <= w))
+    k = widths[kk]
 
-        def mean(lo, hi, n):
-            cnt = cn[hi] - cn[lo]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where(cnt >= min_share * n, (cs[hi] - cs[lo]) / cnt, np.nan)
+    def mean(lo, hi, n):
+        cnt = cn[hi] - cn[lo]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(cnt >= min_share * n, (cs[hi] - cs[lo]) / cnt, np.nan)
 
-        mid = mean(cc, cc + k, k)
-        left, right = mean(cc - s, cc, s), mean(cc + k, cc + k + s, s)
-        with np.errstate(invalid="ignore"):
-            hit = np.flatnonzero(mid - np.fmax(left, right) > threshold)
-        # Ranked by the step over both sides' mean: a strip's true extent leaves no part of
-        # it in either side band, where the step over the higher side alone may tie.
-        rank = mid[hit] - 0.5 * (left[hit] + right[hit])
-        best.extend(zip(cc[hit].tolist(), (cc[hit] + k - 1).tolist(), rank.tolist()))
+    mid = mean(c, c + k, k)
+    left, right = mean(c - s, c, s), mean(c + k, c + k + s, s)
+    with np.errstate(invalid="ignore"):
+        hit = np.flatnonzero(mid - np.fmax(left, right) > threshold)
+    # Ranked by the step over both sides' mean: a strip's true extent leaves no part of
+    # it in either side band, where the step over the higher side alone may tie.
+    rank = mid[hit] - 0.5 * (left[hit] + right[hit])
+    best = list(zip(c[hit].tolist(), (c[hit] + k[hit] - 1).tolist(), rank.tolist()))
     best.sort(key=lambda r: -r[2])
     taken = np.zeros(w, dtype=bool)
     out = []
