@@ -76,10 +76,10 @@ def is_ros_bag(path: str | Path) -> bool:
         return False
     with open(p, "rb") as f:
         head = f.read(64)
-    if len(head) < 25 and b"\x89MCAP0\r\n".startswith(head[:8]) and head[8:9] in (b"", b"\x01"):
+    if len(head) < 25 and rosbag_recover.MAGIC.startswith(head[:8]) and head[8:9] in (b"", b"\x01"):
         return True  # cut inside its header, before the profile: the bag reader's one line says so
     try:
-        if not head.startswith(b"\x89MCAP0\r\n") or head[8] != 0x01:
+        if not head.startswith(rosbag_recover.MAGIC) or head[8] != 0x01:
             return False
         (n,) = struct.unpack_from("<I", head, 17)
         return head[21:21 + n] == b"ros2"

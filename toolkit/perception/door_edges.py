@@ -328,8 +328,8 @@ def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_wi
                   threshold: float, min_share: float = 0.5) -> list[tuple[int, int, float]]:
     """Strips of a column profile (W,) (m above the plane, NaN unknown) standing proud of the
     surface on both sides: (first column, last column, height m over the mean of its two
-    sides) of each, highest first and not overlapping. A strip is min_width to max_width (m, px_per_m pixels per metre at the
-    plane) across; its mean must exceed the mean of the `side` metres beyond either of its
+    sides) of each, highest first and not overlapping. A strip is min_width to max_width
+    (m, px_per_m pixels per metre at the plane) across; its mean must exceed the mean of the `side` metres beyond either of its
     ends by threshold (m): a casing stands proud of the wall beside it and of the leaf it
     surrounds, whichever of the two lies deeper. Each mean needs min_share of its columns
     known."""

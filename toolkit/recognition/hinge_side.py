@@ -69,15 +69,14 @@ def casing_offsets(door, centre: np.ndarray, handle_points: np.ndarray) -> list[
     return out
 
 
-def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
-    """The door with each vertical edge taken from the casing strip (door.casings) nearest
-    the handle (centre (3,), cluster (N, 3)) on that side, where the strip lies between the
-    handle and the edge found by at least CASING_INSIDE, or that edge is missing, clipped or
-    on the handle's other side. A leaf the colour of its wall, recessed in it by less than
+def leaf_within_casings(door, centre: np.ndarray, strips: list[tuple[tuple, float, float]]):
+    """The door with each vertical edge taken from the casing strip nearest the handle
+    (centre (3,); strips: casing_offsets of the door) on that side, where the strip lies
+    between the handle and the edge found by at least CASING_INSIDE, or that edge is missing,
+    clipped or on the handle's other side. A leaf the colour of its wall, recessed in it by less than
     the depth noise, merges with the wall into one region whose runs end at the wall's far
     end or where the data ends; the casing round the leaf, standing proud of both, marks the
     leaf's edge there."""
-    strips = casing_offsets(door, centre, handle_points)
     edges = {"left": door.left, "right": door.right}
     for name, sign in (("left", -1.0), ("right", 1.0)):
         # The strip's side facing the handle: its right side for the leaf's left edge.
@@ -99,12 +98,11 @@ def leaf_within_casings(door, centre: np.ndarray, handle_points: np.ndarray):
     return replace(door, left=edges["left"], right=edges["right"])
 
 
-def handle_off_leaf(door, centre: np.ndarray, handle_points: np.ndarray) -> bool:
-    """True when all casing strips (casing_offsets) stand on one side of the handle (centre
-    (3,), cluster (N, 3)) and the two nearest it are at least a leaf's width apart
+def handle_off_leaf(strips: list[tuple[tuple, float, float]]) -> bool:
+    """True when all casing strips (casing_offsets: offsets from the handle centre) stand on
+    one side of the handle and the two nearest it are at least a leaf's width apart
     (door.leaf_min_width): the two casings of one leaf, with the handle cluster beyond them
     on the wall. The hinge is then not read from that cluster."""
-    strips = casing_offsets(door, centre, handle_points)
     if len(strips) < 2:
         return False
     for sign in (-1.0, 1.0):

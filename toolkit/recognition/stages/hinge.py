@@ -31,11 +31,11 @@ class HingeStage:
     """run(observation, handle_type) -> Hinge. The door's edges are first corrected from its
     casing strips (hinge_side.leaf_within_casings: a leaf merged with a wall of its colour);
     a handle cluster beyond both casings of a leaf gives no side (hinge_side.handle_off_leaf).
-    The hinge is the vertical edge away from the handle; for push bars (centred on the door) the side of the shorter end housing, the
-    latch housing being the long one, measured along the bar's line in all the points proud
-    of the door, else in the handle cluster; for levers without a door edge in view, when
-    their rosette shows in colour at one end or they have a clear neck, the side their free
-    end points to."""
+    The hinge is the vertical edge away from the handle; for push bars (centred on the door)
+    the side of the shorter end housing, the latch housing being the long one, measured along
+    the bar's line in all the points proud of the door, else in the handle cluster; for
+    levers without a door edge in view, when their rosette shows in colour at one end or they
+    have a clear neck, the side their free end points to."""
 
     name = "hinge"
 
@@ -46,9 +46,10 @@ class HingeStage:
 
     def run(self, obs: Observation, handle_type: str) -> Hinge:
         cub = obs.cuboid
-        if hs.handle_off_leaf(obs.door, cub.center, obs.handle.points):
+        strips = hs.casing_offsets(obs.door, cub.center, obs.handle.points)
+        if hs.handle_off_leaf(strips):
             return Hinge(None, None, hs.OFF_LEAF)
-        door = hs.leaf_within_casings(obs.door, cub.center, obs.handle.points)
+        door = hs.leaf_within_casings(obs.door, cub.center, strips)
         if door is not obs.door:
             obs = replace(obs, door=door)
         side = None
