@@ -1,9 +1,9 @@
 """Partial close views: a leaf that runs out of the image on some sides. The door stage's
 coplanar join takes the leaf's parts a push bar splits when they run out of view on the side
-the door's region does too. A bar that runs out of view with the leaf is not taken yet: the
-handle stage holds anything touching its search window's border for frame or wall, and a rule
-letting pieces through on the window's sides the leaf runs out of (the image's border) took
-casing and wall strips for handles on far stereo scans of the standard set."""
+the door's region does too. The handle stage holds what touches its search window's border
+for frame or wall, but where that border is the image's and the leaf runs out of view there,
+a bar parting the leaf at the border (leaf beside it along the border, a handle's standoff
+proud) is a clipped candidate; a strip along the border (casing, wall) is not."""
 from __future__ import annotations
 
 import numpy as np
@@ -75,8 +75,6 @@ def test_coplanar_join_leaves_out_a_wall_on_a_side_the_door_does_not_reach():
     assert region[wall].mean() < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="a piece touching the search window's border is frame or wall, "
-                   "even where the window's border is the image's and the leaf runs out of view there")
 @pytest.mark.parametrize("bar_end", [EDGE_X - 0.08, EDGE_X])
 def test_a_bar_running_out_of_view_with_the_leaf_is_the_handle(bar_end):
     """The bar reaches the image's left border, where the leaf runs out of view too: it is the

@@ -74,6 +74,44 @@ class HandleCluster:
     pixels: np.ndarray | None
 
 
+# Sides of an image window, in the order of open_sides' flags.
+NO_OPEN_SIDES = (False, False, False, False)  # top, bottom, left, right
+
+
+def open_sides(door: Door, box: tuple[slice, slice], shape: tuple[int, int]) -> tuple[bool, bool, bool, bool]:
+    """(top, bottom, left, right): the window `box` of an image of `shape` (H, W) ends at that
+    side of the image, and the door's region reaches the image's side there too: the leaf runs
+    out of view on that side, so what stops at the window's border there may stop at the end
+    of the view, not past the leaf (as it does at a window side inside the image, where the
+    window holds the leaf with a margin). All False without a region (door.region_mask, on the
+    strided grid: its last row and column hold the image's last)."""
+    m = door.region_mask
+    if m is None or not m.any():
+        return NO_OPEN_SIDES
+    h, w = shape
+    rows, cols = box
+    return (rows.start == 0 and bool(m[0].any()), rows.stop == h and bool(m[-1].any()),
+            cols.start == 0 and bool(m[:, 0].any()), cols.stop == w and bool(m[:, -1].any()))
+
+
+def _along_border(rr, cc, shape, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """(along, depth_in) pixel coordinates of (rows rr, cols cc) of an (H, W) image for one
+    of its sides (0 top, 1 bottom, 2 left, 3 right): the position along that side and the
+    distance in from it (0 on the side)."""
+    h, w = shape
+    if side == 0:
+        return cc, rr
+    if side == 1:
+        return cc, h - 1 - rr
+    if side == 2:
+        return rr, cc
+    return rr, w - 1 - cc
+
+
+BORDER_BAND = 3  # px in from the image's side in which a piece's contact and the leaf beside it are read
+CONTACT_GAP = 2  # px either side of the contact left out of the leaf beside it (the bar's mixed edge pixels)
+
+
 def search_box(door: Door, shape: tuple[int, int], margin: float = 0.15) -> tuple[slice, slice]:
     """Image window (rows, cols slices) of the door's colour region grown by `margin` of its
     size on each side (at least 16 px): a handle stands at most 15 cm proud, so seen at an
@@ -158,12 +196,18 @@ class HandleExtractor:
             return np.full(np.shape(z), self.min_height)
         return noise.threshold(z, self.min_height, self.noise_k if k is None else k)
 
-    def _reaches_out(self, rr, cc, pts_img, shape) -> bool:
+    def _reaches_out(self, rr, cc, pts_img, shape, runs_out=None) -> bool:
         """True for a piece that touches the window's border (the handle is in view: that
-        is frame or wall) or is longer than a handle can be."""
+        is frame or wall) or is longer than a handle can be. runs_out(rr, cc, side) -> bool
+        (_runs_out_test): whether the piece, touching that one side of the window, parts the
+        leaf running out of view there (a clipped candidate); None: no side is."""
         h, w = shape
-        if rr.min() == 0 or cc.min() == 0 or rr.max() == h - 1 or cc.max() == w - 1:
-            return True
+        touch = (rr.min() == 0, rr.max() == h - 1, cc.min() == 0, cc.max() == w - 1)
+        if any(touch):
+            # A handle in view of its leaf shows one end at least: what touches two sides
+            # spans the view (a casing from top to bottom).
+            if runs_out is None or sum(touch) > 1 or not runs_out(rr, cc, touch.index(True)):
+                return True
         p = pts_img[rr, cc]
         return bool(np.ptp(p[:, 1]) > self.max_vertical_extent or np.ptp(p[:, 0]) > self.max_horizontal_extent)
 
@@ -208,13 +252,65 @@ class HandleExtractor:
         """Linear pixel indices of the handle component of an organised scan."""
         h, w = valid.shape
         box = search_box(door, (h, w))
-        rr, cc = self._component_in(pts_img[box], valid[box], door, noise)
+        rr, cc = self._component_in(pts_img[box], valid[box], door, noise, open_sides(door, box, (h, w)), box)
         return (rr + box[0].start) * w + (cc + box[1].start)
 
+    def _runs_out_test(self, height, valid, pts_img, door: Door, noise: NoiseModel | None, sides, box):
+        """runs_out(rr, cc, side) -> bool for pieces (rows, cols of the window) touching one
+        side of it (0 top, 1 bottom, 2 left, 3 right): True where that side is open (sides,
+        open_sides: the image's side, where the leaf runs out of view) and the piece parts
+        the leaf there, as a handle running out of view does, not a strip along the border (a
+        casing or wall beyond the leaf's edge). At the border (BORDER_BAND px in), the piece
+        (1) runs in from the border farther than it is wide along it, (2) stands a handle's
+        standoff proud (median height min_peak_height), and (3) has the leaf on both sides
+        along the border: most of the pixels over its own width beyond each end of its
+        contact (CONTACT_GAP px off) lie in the door's region, on the plane within the noise
+        floor. height, valid: the window's (H, W) heights (m) and finite mask; box: the
+        window's place in the image (rows, cols slices), for the door's region. None when no
+        side is open."""
+        if not any(sides):
+            return None
+        shape = valid.shape
+        s, region = door.stride, door.region_mask
+
+        def runs_out(rr, cc, side) -> bool:
+            if not sides[side]:
+                return False
+            along, inward = _along_border(rr, cc, shape, side)
+            at = inward < BORDER_BAND
+            a0, a1 = int(along[at].min()), int(along[at].max())
+            width = a1 - a0 + 1
+            if inward.max() + 1 <= width:
+                return False
+            if np.median(height[rr[at], cc[at]]) < self.min_peak_height:
+                return False
+            n_along = shape[1] if side < 2 else shape[0]
+            for lo, hi in ((a0 - CONTACT_GAP - width, a0 - CONTACT_GAP), (a1 + 1 + CONTACT_GAP, a1 + 1 + CONTACT_GAP + width)):
+                lo, hi = max(lo, 0), min(hi, n_along)
+                if hi - lo < max(1, width // 2):
+                    return False  # the image ends beside the piece: no leaf on that side
+                a, d = np.meshgrid(np.arange(lo, hi), np.arange(BORDER_BAND), indexing="ij")
+                r, c = {0: (d, a), 1: (shape[0] - 1 - d, a), 2: (a, d), 3: (a, shape[1] - 1 - d)}[side]
+                r, c = r.ravel(), c.ravel()
+                ok = valid[r, c]
+                z = pts_img[r, c, 2]
+                with np.errstate(invalid="ignore"):
+                    on_plane = ok & (np.abs(height[r, c]) < self.noise_floor(z, noise))
+                in_region = region[np.minimum((r + box[0].start) // s, region.shape[0] - 1),
+                                   np.minimum((c + box[1].start) // s, region.shape[1] - 1)]
+                if np.count_nonzero(on_plane & in_region) <= 0.5 * len(r):
+                    return False
+            return True
+        return runs_out
+
     def _component_in(self, pts_img: np.ndarray, valid: np.ndarray, door: Door,
-                      noise: NoiseModel | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      noise: NoiseModel | None = None, sides=NO_OPEN_SIDES,
+                      box: tuple[slice, slice] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of the handle component inside an image window that holds the door;
-        what touches the window's border is frame or wall, not a handle."""
+        what touches the window's border is frame or wall, not a handle, but on the window's
+        open sides (sides: top, bottom, left, right; open_sides) a piece parting the leaf
+        that runs out of view there (_runs_out_test). box: the window's place in the image
+        (rows, cols slices; None: the whole image)."""
         h, w = valid.shape
         a, b, c, d = door.plane.astype(np.float32)
         # Strided products: the window is a view, and a matrix product would copy it.
@@ -253,7 +349,10 @@ class HandleExtractor:
         above = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
         # The noise test is put to the candidates lazily, in _select's order: the first that
         # passes every test is the handle, and those after it need not be measured.
-        found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow)
+        if box is None:
+            box = (slice(0, h), slice(0, w))
+        runs_out = self._runs_out_test(height, valid, pts_img, door, noise, sides, box)
+        found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out)
         if found is None:
             clusters = [rc for rc in clusters if above(rc)]
             if not clusters:
@@ -265,7 +364,7 @@ class HandleExtractor:
             for rr, cc in clusters:
                 if self._reaches_out(rr, cc, pts_img, (h, w)):
                     cut += self._trim_to_leaf(rr, cc, pts_img, height, door)
-            found = self._select(cut, pts_img, door, height, valid, keep=above, regrow=regrow)
+            found = self._select(cut, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out)
         if found is None:
             raise NoHandleError("no handle: no cluster of handle points")
         return found
@@ -358,11 +457,11 @@ class HandleExtractor:
         lo, hi = np.percentile((p - p.mean(axis=0)) @ across, [1, 99])
         return float(hi - lo)
 
-    def _judge(self, rr, cc, pts_img, door: Door, height, valid, keep) -> str | None:
+    def _judge(self, rr, cc, pts_img, door: Door, height, valid, keep, runs_out=None) -> str | None:
         """Whether a cluster can be the handle: None (not), "border" (it fails the raised-border
         test alone), "inside" (it passes every test) or "outside" (every one but the centre's
-        lying inside the leaf's edges)."""
-        if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2]):
+        lying inside the leaf's edges). runs_out: see _reaches_out."""
+        if self._reaches_out(rr, cc, pts_img, pts_img.shape[:2], runs_out):
             return None
         p = pts_img[rr, cc].astype(np.float64)
         if np.percentile(door.heights(p), 95) < self.min_peak_height:
@@ -382,21 +481,22 @@ class HandleExtractor:
         return "inside" if door.inside(centre, self.edge_margin)[0] else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
-                keep=None, regrow=None) -> tuple[np.ndarray, np.ndarray] | None:
+                keep=None, regrow=None, runs_out=None) -> tuple[np.ndarray, np.ndarray] | None:
         """The handle among candidate clusters ((rows, cols) in the window), or None.
         height, valid: the window's heights above the door (m) and finite-pixel mask, for
         the raised-border test (the costliest, so the last). keep: an optional further
         test keep((rows, cols)) -> bool (the noise test), asked before the raised border.
-        regrow: _regrow's function, for the clusters failing the raised border alone."""
+        regrow: _regrow's function, for the clusters failing the raised border alone.
+        runs_out: _runs_out_test's function, for clusters touching the window's open sides."""
         clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
         fallback = largest = None
         for rr, cc in clusters:
-            verdict = self._judge(rr, cc, pts_img, door, height, valid, keep)
+            verdict = self._judge(rr, cc, pts_img, door, height, valid, keep, runs_out)
             if verdict == "border" and regrow is not None:
                 grown = regrow((rr, cc))
                 if grown is not None:
                     rr, cc = grown
-                    verdict = self._judge(rr, cc, pts_img, door, height, valid, keep)
+                    verdict = self._judge(rr, cc, pts_img, door, height, valid, keep, runs_out)
             if verdict is None or verdict == "border":
                 continue
             if verdict == "inside":
