@@ -91,3 +91,30 @@ def test_a_bar_running_out_of_view_with_the_leaf_is_the_handle(bar_end):
     bar_cols = np.flatnonzero(bar.any(axis=0))
     assert cols.max() >= bar_cols[-1] - 2
     assert np.isin(handle.pixels, np.flatnonzero(bar.ravel())).mean() > 0.95
+
+
+def _raise_box(cloud, rows: slice, cols: slice, proud: float, colour=BAR):
+    """The organised scan with the pixels of rows x cols brought `proud` m toward the sensor
+    (along their rays, in front of the leaf at Z) in `colour`."""
+    pts = cloud.points.reshape(H, W, 3).copy()
+    rgb = cloud.colors.reshape(H, W, 3).copy()
+    block = pts[rows, cols]
+    pts[rows, cols] = block * ((Z - proud) / block[..., 2:3])
+    rgb[rows, cols] = colour
+    return PointCloud(pts.reshape(-1, 3), rgb.reshape(-1, 3), pixels=np.arange(H * W), image_shape=(H, W))
+
+
+def test_a_strip_along_the_border_where_the_leaf_runs_out_is_not_the_handle():
+    """A strip standing a handle's standoff proud along the image's left border (taller along
+    the border than it runs in from it, the leaf beside it on the inner side only), where the
+    leaf runs out of view, is wall or casing, not a clipped handle: a knob-sized box on the
+    leaf, smaller, is the handle."""
+    cloud, _, bar = partial_view(bar_end=-1.0)  # no bar
+    assert not bar.any()
+    knob = (slice(120, 140), slice(150, 170))
+    cloud = _raise_box(_raise_box(cloud, slice(10, 70), slice(0, 12), BAR_PROUD), *knob, BAR_PROUD)
+    door = DoorDetector().detect(cloud)
+    handle = HandleExtractor().extract(cloud, door, cloud.organized_images())
+    rows, cols = np.divmod(handle.pixels, W)
+    assert rows.min() >= 118 and rows.max() <= 141 and cols.min() >= 148 and cols.max() <= 171
+    assert np.median(handle.heights) == pytest.approx(BAR_PROUD, abs=0.005)
