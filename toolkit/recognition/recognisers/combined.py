@@ -11,6 +11,7 @@ import sklearn
 
 from ..feature_schema import FEATURE_SCHEMA
 from ..matcher import UNKNOWN
+from .svc_proba import fast_proba
 
 
 class CombinedRecogniser:
@@ -35,9 +36,14 @@ class CombinedRecogniser:
         key = (x.shape, x.dtype.str, x.tobytes())
         if self._last is None or self._last[0] is not clf or self._last[1] != key:
             # sklearn's input checks cost more than the prediction of one scan: skipped for
-            # finite input only (anything else goes through them, to fail as it always did).
-            with sklearn.config_context(assume_finite=bool(np.isfinite(x).all()), skip_parameter_validation=True):
-                self._last = (clf, key, clf.predict_proba(x))
+            # finite input only (anything else goes through them, to fail as it always did),
+            # and the calibrated SVC's few rows computed without its wrappers (svc_proba).
+            finite = bool(np.isfinite(x).all())
+            proba = fast_proba(clf, x) if finite else None
+            if proba is None:
+                with sklearn.config_context(assume_finite=finite, skip_parameter_validation=True):
+                    proba = clf.predict_proba(x)
+            self._last = (clf, key, proba)
         return self._last[2].copy()
 
     def columns(self, colour: bool) -> int:
