@@ -23,7 +23,7 @@ _TILE_COLS = 512
 def _as_histograms(X, name: str, n_features: int | None = None, nonnegative: bool = False) -> np.ndarray:
     X = np.asarray(X)
     if X.dtype != np.float32:
-        X = X.astype(np.float64)
+        X = X.astype(np.float64, copy=False)
     if X.ndim != 2:
         raise ValueError(f"{name} must be a 2-D array (n_samples, n_bins), got shape {X.shape}")
     if len(X) == 0:
@@ -47,32 +47,55 @@ def chi2_distances(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     small tiles: memory stays O(m·n) for the result whatever m and n.
     """
     A = _as_histograms(A, "A", nonnegative=True)
-    B = _as_histograms(B, "B", n_features=A.shape[1], nonnegative=True)
-    dtype = np.result_type(A.dtype, B.dtype)
-    # Bins empty in both sets add nothing (VFH's F4 block is usually all zero).
-    used = A.any(axis=0) | B.any(axis=0)
-    A = np.ascontiguousarray(A[:, used], dtype=dtype)
-    B = np.ascontiguousarray(B[:, used], dtype=dtype)
-    m, n = len(A), len(B)
-    out = np.zeros((m, n), dtype=np.float64)
-    if not used.any():
+    return Chi2Reference(B).distances(A)
+
+
+class Chi2Reference:
+    """chi2_distances(A, B) for one fixed set B (n, d) of histograms and many queries A: B
+    checked once, and its columns of each set of used bins (the bins not empty in both A and B,
+    which depend on A) gathered once. B must not change while the reference is used."""
+
+    def __init__(self, B: np.ndarray):
+        self.B = _as_histograms(B, "B", nonnegative=True)
+        self._nonzero = self.B.any(axis=0)
+        self._columns: dict = {}
+
+    def distances(self, A: np.ndarray) -> np.ndarray:
+        """(m, n) float64 chi-square distances of the rows of A (m, d) to those of B."""
+        A = _as_histograms(A, "A", nonnegative=True)
+        if A.shape[1] != self.B.shape[1]:
+            raise ValueError(f"B has {self.B.shape[1]} bins per row, the library has {A.shape[1]}")
+        dtype = np.result_type(A.dtype, self.B.dtype)
+        # Bins empty in both sets add nothing (VFH's F4 block is usually all zero).
+        used = A.any(axis=0) | self._nonzero
+        key = (used.tobytes(), dtype.str)
+        B = self._columns.get(key)
+        if B is None:
+            B = np.ascontiguousarray(self.B[:, used], dtype=dtype)
+            if len(self._columns) >= 8:  # a few masks recur; others are not kept
+                self._columns.clear()
+            self._columns[key] = B
+        A = np.ascontiguousarray(A[:, used], dtype=dtype)
+        m, n = len(A), len(B)
+        out = np.zeros((m, n), dtype=np.float64)
+        if not used.any():
+            return out
+        cols = min(n, _TILE_COLS)
+        rows = max(1, _TILE_ELEMENTS // (cols * A.shape[1]))
+        # a + b == 0 only where a == b == 0 (non-negative bins), where (a - b)² is 0 too:
+        # raising the denominator to `tiny` there makes the term 0 without a mask.
+        tiny = np.finfo(dtype).tiny
+        for j in range(0, n, cols):
+            b = B[None, j:j + cols, :]
+            for i in range(0, m, rows):
+                a = A[i:i + rows, None, :]
+                diff = a - b
+                total = a + b
+                np.square(diff, out=diff)
+                np.maximum(total, tiny, out=total)
+                np.divide(diff, total, out=diff)
+                out[i:i + rows, j:j + cols] = diff.sum(axis=2)
         return out
-    cols = min(n, _TILE_COLS)
-    rows = max(1, _TILE_ELEMENTS // (cols * A.shape[1]))
-    # a + b == 0 only where a == b == 0 (non-negative bins), where (a - b)² is 0 too:
-    # raising the denominator to `tiny` there makes the term 0 without a mask.
-    tiny = np.finfo(dtype).tiny
-    for j in range(0, n, cols):
-        b = B[None, j:j + cols, :]
-        for i in range(0, m, rows):
-            a = A[i:i + rows, None, :]
-            diff = a - b
-            total = a + b
-            np.square(diff, out=diff)
-            np.maximum(total, tiny, out=total)
-            np.divide(diff, total, out=diff)
-            out[i:i + rows, j:j + cols] = diff.sum(axis=2)
-    return out
 
 
 class VFHMatcher(ClassifierMixin, BaseEstimator):
@@ -119,6 +142,7 @@ class VFHMatcher(ClassifierMixin, BaseEstimator):
             raise ValueError(f"the label {UNKNOWN!r} is reserved for rejected queries")
         self.classes_, self._y_index = np.unique(y, return_inverse=True)
         self.X_fit_ = X
+        self._reference = Chi2Reference(X) if self.distance == "chi2" else None
         self.y_fit_ = y
         self.n_features_in_ = X.shape[1]
         return self
@@ -130,7 +154,9 @@ class VFHMatcher(ClassifierMixin, BaseEstimator):
 
     def _distances(self, X: np.ndarray) -> np.ndarray:
         if self.distance == "chi2":
-            return chi2_distances(X, self.X_fit_)
+            if getattr(self, "_reference", None) is None or self._reference.B is not self.X_fit_:
+                self._reference = Chi2Reference(self.X_fit_)
+            return self._reference.distances(X)
         return cdist(X, self.X_fit_, metric="cityblock" if self.distance == "l1" else "euclidean")
 
     def kneighbors(self, X, n_neighbors: int | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from ...geometry.spindle import handle_turn_axis
 from ..config import ParameterStageConfig
 from ..corrections import knob_on_axis, push_bar_centre
 from ..library import VFHLibrary
-from ..matcher import chi2_distances
+from ..matcher import Chi2Reference
 from ..parameters import HandleParameters, PaperRule, TemplateRule, handle_frame
 from ..records import Observation
 from .hinge import Hinge
@@ -60,11 +60,11 @@ class ParametersStage:
             self._by_type, self._by_type_library = {}, lib
         if label not in self._by_type:
             same = np.flatnonzero(lib.labels == label)
-            self._by_type[label] = (same, lib.descriptors[same].astype(np.float64))
+            self._by_type[label] = (same, Chi2Reference(lib.descriptors[same].astype(np.float64)) if len(same) else None)
         same, descriptors = self._by_type[label]
         if len(same) == 0:
             return same
-        d = chi2_distances(obs.descriptor[None].astype(np.float64), descriptors)[0]
+        d = descriptors.distances(obs.descriptor[None].astype(np.float64))[0]
         k = min(self.config.rules.template_neighbors, len(same))
         return same[np.argsort(d, kind="stable")[:k]]
 
