@@ -7,7 +7,7 @@ import pytest
 from scipy import ndimage
 
 from toolkit.sensors import NoiseModel
-from toolkit.sensors.estimate import estimate_noise
+from toolkit.sensors.estimate import _median_abs, estimate_noise
 
 H, W, F = 480, 640, 580.0
 
@@ -124,3 +124,17 @@ def test_a_scan_too_noisy_to_decide_is_unknown_handle(tmp_path):
     if noisy.noise_model is not None:
         assert noisy.noise_model["source"] == "estimate"
         assert noisy.noise_model["sigma_1_5m"] > 0.02
+
+
+@pytest.mark.parametrize("n, nan_share", [(1, 0.0), (2, 0.0), (1001, 0.3), (1000, 0.3), (50, 1.0)])
+def test_median_abs_is_numpy_median_of_the_numbers(n, nan_share):
+    rng = np.random.default_rng(n)
+    d = rng.standard_normal(n) * 1e-3
+    d[rng.random(n) < nan_share] = np.nan
+    numbers = np.abs(d[~np.isnan(d)])
+    count, med = _median_abs(d.copy())
+    assert count == len(numbers)
+    if len(numbers):
+        assert med == float(np.median(numbers))  # the same bits
+    else:
+        assert np.isnan(med)

@@ -116,6 +116,20 @@ def estimate_noise(points: np.ndarray, valid: np.ndarray, lag: int = 12, step: i
                           detail={"bands": len(zs), "samples": int(ns.sum()), "lag_px": lag})
 
 
+def _median_abs(d: np.ndarray) -> tuple[int, float]:
+    """(count, median) of |d| over the entries of d (M,) that are not NaN (second differences of
+    finite 1/z, never infinite; d is overwritten):
+    np.median's value over them (the middle one, or the mean of the two middle ones), without
+    gathering them first: the NaN sort after every number in a partition."""
+    np.abs(d, out=d)
+    n = len(d) - int(np.count_nonzero(np.isnan(d)))
+    if n == 0:
+        return 0, float("nan")
+    kth = [n // 2 - 1, n // 2] if n % 2 == 0 else [n // 2]
+    d.partition(kth)
+    return n, float(np.mean(d[kth[0]:kth[-1] + 1]))
+
+
 def box_profile(width: float, lags: np.ndarray) -> np.ndarray:
     """(L,) σ of the second difference at each lag over its σ at an uncorrelated lag, for noise
     averaged over a box `width` pixels wide (correlation along a row 1 − d/width for d < width);
@@ -142,11 +156,11 @@ def correlation_width(points: np.ndarray, valid: np.ndarray, max_lag: int = 8, r
     for lag in (reference_lag, *range(1, max_lag + 1)):
         # In inverse-depth units (|second difference of 1/z|), so that near and far samples
         # of one lag are alike.
-        e = np.concatenate([np.abs(d[np.isfinite(d)]) for _, d in _second_difference_images(*q, lag, step)] or
-                           [np.empty(0)])
-        if len(e) < min_samples:
+        n, m = _median_abs(np.concatenate([d.ravel() for _, d in _second_difference_images(*q, lag, step)] or
+                                          [np.empty(0)]))
+        if n < min_samples:
             return None
-        med[lag] = float(np.median(e))
+        med[lag] = m
     if med[reference_lag] <= 0:
         return None
     lags = np.arange(1, max_lag + 1, dtype=np.float64)
