@@ -264,3 +264,19 @@ def test_estimators_take_their_defaults_from_the_config_classes():
     assert HandleExtractor(min_cluster_size=5).min_cluster_size == 5
     with pytest.raises(ConfigError, match="min_cluster_sise"):
         HandleExtractor(min_cluster_sise=5)
+
+
+def test_push_bar_median3_is_numpy_nanmedian_of_each_bin_and_its_neighbours():
+    import warnings
+    from toolkit.recognition.hinge_side import _median3
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 17, 60):
+        for empty in (0.0, 0.3, 0.7, 1.0):
+            v = np.round(rng.random(n) * 0.05, 3)  # repeated values too
+            v[rng.random(n) < empty] = np.nan
+            pad = np.r_[v[:1], v, v[-1:]]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                want = np.nanmedian(np.lib.stride_tricks.sliding_window_view(pad, 3), axis=1)
+            want[np.isnan(v)] = np.nan
+            assert np.array_equal(_median3(v), want, equal_nan=True)  # the same bits

@@ -20,7 +20,6 @@ Sides are "left" / "right" of the image.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -218,11 +217,16 @@ def _runs(mask: np.ndarray, gap: int) -> list[tuple[int, int]]:
 
 def _median3(v: np.ndarray) -> np.ndarray:
     # Median over each bin and its two neighbours, ignoring empty (NaN) bins; empty stays empty.
+    # np.nanmedian's value, without its masked arrays: the middle of three numbers, the mean
+    # of two, the one (each as (low + high) / 2, as it computes them).
     pad = np.r_[v[:1], v, v[-1:]]
-    win = np.lib.stride_tricks.sliding_window_view(pad, 3)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-empty windows
-        out = np.nanmedian(win, axis=1)
+    a, b, c = pad[:-2], pad[1:-1], pad[2:]
+    three = ~(np.isnan(a) | np.isnan(b) | np.isnan(c))
+    with np.errstate(invalid="ignore"):
+        mid = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+    low = np.where(three, mid, np.fmin(np.fmin(a, b), c))
+    high = np.where(three, mid, np.fmax(np.fmax(a, b), c))
+    out = (low + high) / 2.0
     out[np.isnan(v)] = np.nan
     return out
 

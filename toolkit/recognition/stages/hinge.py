@@ -84,7 +84,11 @@ class HingeStage:
         hp = obs.handle.points
         lo, hi = hp.min(axis=0) - hs.BAND_REACH, hp.max(axis=0) + hs.BAND_REACH
         p = cloud.points
-        idx = np.flatnonzero((p[:, 0] > lo[0]) & (p[:, 0] < hi[0]) & (p[:, 1] > lo[1]) & (p[:, 1] < hi[1]))
+        # x first, then y on the few points left: the same box, a fraction of the passes.
+        x = p[:, 0]
+        idx = np.flatnonzero((x > lo[0]) & (x < hi[0]))
+        y = p[idx, 1]
+        idx = idx[(y > lo[1]) & (y < hi[1])]
         q = p[idx].astype(np.float64)
         h = door.heights(q)
         keep = (h >= c.min_height) & (h <= c.max_height)
