@@ -6,7 +6,6 @@ returned as index arrays, largest first, as PCL sorts them.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -62,21 +61,16 @@ def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
     valid: (H, W) bool. features: (C, H, W) float32, channel first. connectivity: 4 or 8.
     Returns (labels (H, W) int32, -1 on invalid pixels, components numbered 0.. in
     row-major order of their first pixel; number of components).
-    The 4-neighbour links are labelled with scipy.ndimage.label on a grid with one cell per
-    pixel and per link (exact, and much faster than a sparse graph); diagonal links are then
-    only tested between pixels whose 4-components differ and joined with a small graph.
+    The 4-neighbour links are labelled by their row runs (_linked_runs: exact, and much faster
+    than a sparse graph); diagonal links are then only tested between pixels whose
+    4-components differ and joined with a small graph.
     """
     h, w = valid.shape
-    grid = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
-    grid[::2, ::2] = valid
     right = valid[:, :-1] & valid[:, 1:]
     right &= _pairs_within(features, groups, (slice(None), slice(0, w - 1)), (slice(None), slice(1, w)))
     down = valid[:-1] & valid[1:]
     down &= _pairs_within(features, groups, (slice(0, h - 1), slice(None)), (slice(1, h), slice(None)))
-    grid[::2, 1::2] = right
-    grid[1::2, ::2] = down
-    lab4, n4 = ndimage.label(grid, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
-    lab = lab4[::2, ::2] - 1  # raster order of first pixel; -1 = invalid
+    lab, n4 = _linked_runs(valid, right, down)
     if connectivity == 8 and n4 > 1:
         src, dst = [], []
         for dc in (1, -1):
@@ -99,6 +93,35 @@ def grid_connected_components(valid: np.ndarray, features: np.ndarray, groups,
             lab = np.append(table, -1).astype(np.int32)[lab]
             return lab, int(np.count_nonzero(root))
     return lab, n4
+
+
+def _linked_runs(valid: np.ndarray, right: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, int]:
+    """4-connected components of the valid pixels (H, W) bool joined by the links right
+    (H, W - 1) (pixel to the next in its row) and down (H - 1, W) (to the one below): (labels
+    (H, W) int32, -1 on invalid pixels, numbered 0.. in row-major order of their first pixel;
+    their number). The same labels as scipy.ndimage.label on a grid with a cell per pixel and
+    per link, at a quarter of the cells: the row runs of right links are numbered by a running
+    count of their starts, and the down links join runs (one link per pair of runs that lie
+    over each other along a stretch: the next ones join nothing new). A component's smallest
+    run holds its first pixel, so numbering the components by it is the raster order."""
+    h, w = valid.shape
+    if not valid.any():
+        return np.full((h, w), -1, np.int32), 0
+    start = valid.copy()
+    start[:, 1:] &= ~right
+    run = np.cumsum(start.ravel(), dtype=np.int32).reshape(h, w)
+    run -= 1  # each valid pixel's run; invalid pixels get their predecessor's, masked below
+    n_runs = int(run[-1, -1]) + 1
+    link = down.copy()
+    link[:, 1:] &= ~(down[:, :-1] & right[:-1] & right[1:])
+    at = np.flatnonzero(link)
+    flat = run.ravel()
+    smallest = smallest_members(n_runs, flat[at], flat[at + w]) if len(at) else np.arange(n_runs)
+    root = smallest == np.arange(n_runs)
+    table = (np.cumsum(root) - 1).astype(np.int32)[smallest]
+    lab = table[run]
+    lab[~valid] = -1
+    return lab, int(np.count_nonzero(root))
 
 
 def smallest_members(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
