@@ -336,7 +336,7 @@ def region_growing_rgb_organized(colors_img: np.ndarray, valid: np.ndarray, poin
       front of a door) would join on colour alone;
     - the links are symmetric, so growing is plain connected components (same result as
       PCL's index-ordered growing on a symmetric neighbourhood; seeds in row-major order),
-      computed with scipy.ndimage.label (see clustering.grid_connected_components);
+      computed by row runs of the links (see clustering.grid_connected_components);
     - the colour and gate tests are evaluated in float32;
     - segment-to-segment distances (merging, absorption) come from adjacent pixel pairs,
       not from 100 nearest neighbours, so segments touch only through the image;
