@@ -37,7 +37,9 @@ def _sampled_inverse_depth(depth: np.ndarray, valid: np.ndarray, step: int
     def inverse(d, v):
         d = np.asarray(d, np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(v & (d > 0), 1.0 / np.where(v, d, 1.0), np.nan)
+            q = 1.0 / d  # what the pixels without a return give is overwritten
+        q[~(v & (d > 0))] = np.nan
+        return q
     return inverse(depth[::step], valid[::step]), np.ascontiguousarray(inverse(depth[:, ::step], valid[:, ::step]).T)
 
 
