@@ -40,7 +40,7 @@ from .morphology import dilate4, fill_holes, row_binary_closing
 from .plane_regions import plane_regions
 from .ransac import orient_normal_towards, segment_plane
 from .region_growing import region_growing_rgb, region_growing_rgb_organized
-from .surface import concave_hull, convex_hull_2d, strip_width, to_plane_coordinates
+from .surface import concave_hull, convex_hull_2d, plane_frame, strip_width, to_plane_coordinates
 
 
 class NoDoorError(DoorkitError):
@@ -89,9 +89,16 @@ class Door:
 
     def within_outline(self, points: np.ndarray) -> np.ndarray:
         """(N,) bool: the projection of points (N, 3) onto the plane lies inside the outline."""
-        uv, *_ = to_plane_coordinates(points, self.plane)
-        outline_uv, *_ = to_plane_coordinates(self.outline, self.plane)
-        return PolygonPath(outline_uv).contains_points(uv)
+        # The plane's frame and the outline's polygon are kept for the plane and outline they
+        # were made from: the stages ask about a few points at a time, many times over.
+        key = (np.asarray(self.plane).tobytes(), np.asarray(self.outline).tobytes())
+        cached = getattr(self, "_outline_path", None)
+        if cached is None or cached[0] != key:
+            frame = plane_frame(self.plane)
+            outline_uv, *_ = to_plane_coordinates(self.outline, self.plane, frame)
+            cached = self._outline_path = (key, frame, PolygonPath(outline_uv))
+        uv, *_ = to_plane_coordinates(points, self.plane, cached[1])
+        return cached[2].contains_points(uv)
 
     def inside(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) bool: the projection of points (N, 3) lies inside the outline and at least

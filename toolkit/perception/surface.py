@@ -43,12 +43,20 @@ def plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
     return u, cross(n, u)
 
 
-def to_plane_coordinates(points: np.ndarray, coefficients) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """2-D coordinates (N, 2) of points in the plane frame, plus (origin, u, v) to go back:
-    p = origin + x u + y v. origin is the foot of the perpendicular from the frame origin."""
+def plane_frame(coefficients) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(origin, u, v) of the plane's 2-D frame (to_plane_coordinates): origin (3,) the foot of
+    the perpendicular from the frame origin, u, v (3,) plane_basis."""
     n, d = _unit_plane(coefficients)
     u, v = plane_basis(n)
-    origin = -d * n
+    return -d * n, u, v
+
+
+def to_plane_coordinates(points: np.ndarray, coefficients, frame=None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """2-D coordinates (N, 2) of points in the plane frame, plus (origin, u, v) to go back:
+    p = origin + x u + y v. origin is the foot of the perpendicular from the frame origin.
+    frame: plane_frame(coefficients) when the caller keeps it (it is computed otherwise)."""
+    origin, u, v = plane_frame(coefficients) if frame is None else frame
     q = np.asarray(points, dtype=np.float64) - origin
     return np.column_stack([q @ u, q @ v]), origin, u, v
 
