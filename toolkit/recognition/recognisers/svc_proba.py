@@ -13,13 +13,19 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.special import expit
-from sklearn.calibration import CalibratedClassifierCV, _SigmoidCalibration
+from sklearn.calibration import CalibratedClassifierCV
 from sklearn.compose import ColumnTransformer
 from sklearn.decomposition import PCA
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import FunctionTransformer, StandardScaler
 from sklearn.svm import SVC
-from sklearn.utils.multiclass import _ovr_decision_function
+
+# Private names of scikit-learn: a release without them leaves every call to scikit-learn's own.
+try:
+    from sklearn.calibration import _SigmoidCalibration
+    from sklearn.utils.multiclass import _ovr_decision_function
+except ImportError:  # pragma: no cover - depends on the installed release
+    _SigmoidCalibration = _ovr_decision_function = None
 
 # The rows up to which the shortcut is taken: beyond a few, scikit-learn's checks cost little
 # per row, and its matrix products may take other (blocked) paths.
@@ -29,6 +35,8 @@ MAX_ROWS = 1
 def _layout(clf):
     """(scaler, [(transformer, columns)], svc, calibrators, classes, estimator classes) of a
     fitted classifier of the layout the module takes, else None."""
+    if _SigmoidCalibration is None or _ovr_decision_function is None:
+        return None
     if not isinstance(clf, CalibratedClassifierCV) or len(getattr(clf, "calibrated_classifiers_", ())) != 1:
         return None
     cc = clf.calibrated_classifiers_[0]
@@ -39,6 +47,8 @@ def _layout(clf):
         return None
     (_, scaler), (_, ct), (_, svc) = pipe.steps
     if type(scaler) is not StandardScaler or type(ct) is not ColumnTransformer or type(svc) is not SVC:
+        return None
+    if not hasattr(svc, "_dense_decision_function"):
         return None
     if ct.sparse_output_ or ct.transformer_weights or callable(svc.kernel) or svc._sparse:
         return None
