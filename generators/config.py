@@ -53,7 +53,7 @@ class DoorConfig(_Strict):
     recess: Range = (0.0, 0.05)  # leaf face behind the wall face
     flush_probability: Probability = 0.3  # share of doors set flush (recess 0)
     hinge_left_probability: Probability = 0.5
-    push_probability: Probability = 0.5  # opens away from the robot
+    push_probability: Probability = 0.5  # opens away from the robot (push bars always: spec.egress_side)
     frame_width: Range = (0.05, 0.09)  # casing width around the opening
     frame_depth: Range = (0.010, 0.022)  # how far the casing stands proud of the wall
     gap: Range = (0.002, 0.004)  # clearance between leaf and lining

@@ -264,3 +264,54 @@ def test_inspect_and_export(dataset, tmp_path):
         assert len(cloud) == int((sc.depth_mm > 0).sum()) and cloud.colors is not None
         assert "binary" in (out / f"{sid}.pcd").read_bytes()[:300].decode(errors="ignore")
         assert np.allclose(np.sort(cloud.points[:, 2]), np.sort(sc.cloud().points[:, 2]), atol=1e-6)
+
+
+def test_push_bars_are_on_push_doors_alone():
+    """Panic exit hardware (EN 1125) is fitted on the face the door opens away from: in 200
+    scenes of the standard config no push bar is on a pull door, and the other handle types
+    still open either way, about half and half (push_probability 0.5)."""
+    from generators.scene.spec import sample_scene
+    specs = [sample_scene(load_config("configs/datasets/standard.yaml"), i) for i in range(200)]
+    bars = [s for s in specs if s.handle["type"] == "push_bar"]
+    assert len(bars) == 50  # one type in every block of four scenes
+    assert [s.scene_id for s in bars if s.door["opening"] != "push"] == []
+    others = [s.door["opening"] for s in specs if s.handle["type"] != "push_bar"]
+    assert 0.38 < others.count("pull") / len(others) < 0.62
+
+
+def test_push_bar_side_leaves_the_other_scenes_as_drawn():
+    """The push bar's side is set after the draws, so every other scene (and every draw but a
+    push bar's opening) is the scene generator 0.4.0 made: checked against the stored specs
+    of the standard dataset where it is at hand."""
+    from mcap.reader import make_reader
+
+    from generators.scene.spec import sample_scene
+
+    def stored(scene_id):
+        with open(root / "scenes" / f"{scene_id}.mcap", "rb") as f:
+            spec = next(m for m in make_reader(f).iter_metadata() if m.name == "scene").metadata["spec"]
+        return json.loads(spec) if isinstance(spec, str) else spec
+    root = Path(__file__).resolve().parents[1] / "datasets" / "standard"
+    if not (root / "scenes" / "s000000.mcap").is_file():
+        pytest.skip("datasets/standard is not at hand")
+    cfg = load_config("configs/datasets/standard.yaml")
+    flipped = 0
+    for i in range(8):
+        new, old = sample_scene(cfg, i).to_dict(), stored(f"s{i:06d}")
+        if old["handle"]["type"] == "push_bar" and old["door"]["opening"] == "pull":
+            flipped += 1
+            old["door"]["opening"] = "push"
+        assert json.loads(json.dumps(new)) == json.loads(json.dumps(old)), old["scene_id"]
+    assert flipped == 1  # s000005 was a push bar on a pull door
+
+
+def test_bench_make_refuses_a_benchmark_of_another_generator(tmp_path, capsys):
+    """doorkit-demo-v2 is the data of generator 0.4.0: this generator (0.5.0 on, push bars on
+    push doors alone) cannot make it, and says so before generating anything."""
+    from generators import __version__
+    from toolkit.cli.main import main
+    assert __version__ != "0.4.0"
+    assert main(["bench", "make", "doorkit-demo-v2", "--out", str(tmp_path / "demo")]) == 1
+    err = capsys.readouterr().err
+    assert "generator 0.4.0" in err and __version__ in err, err
+    assert not (tmp_path / "demo" / "manifest.parquet").exists()

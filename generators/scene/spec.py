@@ -191,8 +191,24 @@ def sample_scene(cfg: DatasetConfig, index: int) -> SceneSpec:
     rng = scene_rng(cfg.seed, index, stream=0)
     split = assign_split(cfg, index)
     door = sample_door(cfg, rng)
+    colors = sample_colors(cfg, rng)
+    handle = sample_handle(cfg, rng, split, door, index)
+    door = egress_side(door, handle["type"])
     return SceneSpec(
-        scene_id=f"s{index:06d}", index=index, split=split, door=door,
-        colors=sample_colors(cfg, rng), handle=sample_handle(cfg, rng, split, door, index),
+        scene_id=f"s{index:06d}", index=index, split=split, door=door, colors=colors, handle=handle,
         distractors=sample_distractors(cfg, rng, door),
     )
+
+
+# Handle types fitted on the push face of a leaf alone: panic exit hardware (EN 1125) is
+# mounted on the egress side, the one the door opens away from (generators/handles/catalogue.md).
+PUSH_SIDE_ONLY = ("push_bar",)
+
+
+def egress_side(door: dict[str, Any], handle_type: str) -> dict[str, Any]:
+    """The door with the opening its handle is made for: a push bar's leaf opens away from the
+    robot ('push'), whatever was drawn; other doors as drawn. The draw stays in the stream, so
+    every other scene of a config is the same as before."""
+    if handle_type in PUSH_SIDE_ONLY and door["opening"] != "push":
+        return {**door, "opening": "push"}
+    return door

@@ -52,7 +52,13 @@ def run_make(args: argparse.Namespace) -> int:
     from toolkit.errors import InputError
     from toolkit.io.output import check_output_dir, claim_dir
 
+    from generators import __version__ as generator_version
+
     b = get_benchmark(args.name)
+    if b.generator_version != generator_version:
+        # Checked before hours of generating: this generator cannot make that benchmark's data.
+        raise InputError(f"benchmark {b.name} is the data of generator {b.generator_version}, this generator is "
+                         f"{generator_version}: its scenes would differ (use a benchmark of {generator_version})")
     cfg = load_config(args.config or b.config, **dict(b.overrides))
     if cfg.config_hash() != b.config_hash:
         raise InputError(f"{args.config or b.config}: config hash {cfg.config_hash()}, benchmark {b.name} needs "
