@@ -7,7 +7,7 @@ import pytest
 
 from generators.config import load_config
 from generators.groundtruth import view_ground_truth, world_ground_truth
-from generators.scene.spec import sample_scene
+from generators.scene.spec import SceneSpec, sample_scene
 from generators.scene.urdf import build_scene_model
 from generators.sensor.camera import Intrinsics, invert, look_at
 from toolkit.errors import ConfigError, InputError
@@ -41,6 +41,10 @@ def _scene(htype: str, opening: str, hinge_side: str):
         "push_probability": 1.0 if opening == "push" else 0.0,
         "hinge_left_probability": 1.0 if hinge_side == "left" else 0.0, "closer_probability": 0.0})
     spec = sample_scene(cfg, 0)
+    if spec.door["opening"] != opening:
+        # The generator puts push bars on push doors alone (EN 1125); the planner keeps its
+        # method for one on a pull door, planned on a scene made so.
+        spec = SceneSpec(**{**spec.to_dict(), "door": {**spec.door, "opening": opening}})
     return spec, world_ground_truth(build_scene_model(spec), 0.3)
 
 
@@ -445,3 +449,17 @@ def test_merged_looks_take_the_credible_hinge_into_the_closer_frame():
     merged, _ = look.merge_looks(rec1, T1, {"status": "no_handle", "type": None, "grasp_point": None}, T2)
     for k in ("grasp_point", "rotation_center", "door_plane_normal", "finger_points"):
         assert np.allclose(merged[k], view2[k], atol=1e-9), k
+
+
+def test_the_grasp_says_how_much_lever_lies_beyond_it():
+    """grip_to_tip: the lever's spindle-to-tip length less the grasp point's distance from its
+    rotation centre (the ground truth's own length, grasp point and centre); None for a knob."""
+    for side in ("left", "right"):
+        gt, _, _ = _view("lever", "push", side)
+        grasp = next(s for s in plan_open_door(_world_percept("lever", "push", side), np.eye(4)).steps
+                     if s.name == "grasp")
+        # The generator's grasp point is 0.3 of the length from the free end.
+        assert grasp.params["grip_to_tip"] == pytest.approx(0.3 * gt["length"], abs=0.004)
+    knob = next(s for s in plan_open_door(_world_percept("knob", "push", "left"), np.eye(4)).steps
+                if s.name == "grasp")
+    assert knob.params["grip_to_tip"] is None

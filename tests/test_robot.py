@@ -300,3 +300,43 @@ def test_fingers_close_no_faster_than_the_data_sheet(tmp_path):
         assert steps_to_close / 240 >= (travel - 0.02) / math.radians(SDH_SPEED_DEG_S) - 1 / 240
     finally:
         pb.disconnect(cid)
+
+
+def _pads_on_the_palm_axis(robot, base_angle: float) -> dict[str, np.ndarray]:
+    """Palm-frame positions (m) of the pads of fingers 1 and 2 in the isosceles way with
+    `base_angle`, each finger closed (proximal swept, distal at the close target) until its
+    pad's centre comes to the palm axis's plane across the closing (palm x = 0)."""
+    q = robot.home_configuration(FACING_DOOR)
+    out = {}
+    for f in ("finger_1", "finger_2"):
+        for name, v in gripper.close_targets("isosceles", 0.0).items():
+            q[robot.q_index[name]] = v
+        for name in gripper.BASE_JOINTS:
+            q[robot.q_index[name]] = base_angle
+        best = None
+        for prox in np.linspace(-0.5, 1.5, 401):
+            q[robot.q_index[f"sdh_{f}_proximal"]] = prox
+            poses = robot.fk(q)
+            p = (np.linalg.inv(poses["sdh_palm"]) @ poses[f"sdh_{f}_pad"])[:3, 3]
+            if best is None or abs(p[0]) < abs(best[0]):
+                best = p
+        out[f] = best
+    return out
+
+
+def test_a_short_levers_base_angle_closes_the_two_fingers_side_by_side(robot):
+    """A lever 22 mm long beyond the grasp point (a 73 mm lever grasped 0.3 of its length
+    from the tip): side by side (base angle 0) the fingers meet the palm axis's plane 33 mm
+    either side of it, past the tip; turned in by gripper.isosceles_base_angle they meet it
+    within a phalanx's width and a few millimetres of each other (the hand's forward
+    kinematics, not the planar model the angle comes from)."""
+    from toolkit.robot import model
+    wide = _pads_on_the_palm_axis(robot, 0.0)
+    assert abs(wide["finger_1"][1]) == pytest.approx(gripper.ISOSCELES_HALF_SPREAD, abs=0.004)
+    theta = gripper.isosceles_base_angle(0.022)
+    assert theta is not None and 0.0 < theta <= math.pi / 3
+    narrow = _pads_on_the_palm_axis(robot, theta)
+    gap = abs(narrow["finger_1"][1] - narrow["finger_2"][1])
+    assert model.PHALANX_WIDTH - 0.006 <= gap <= model.PHALANX_WIDTH + 0.012, gap
+    # A lever long enough keeps the side-by-side fingers: 100 mm, grasped 30 mm from the tip.
+    assert gripper.isosceles_base_angle(0.030) is None and gripper.isosceles_base_angle(None) is None

@@ -111,3 +111,42 @@ def test_a_pulled_vertical_bar_is_held_centred_between_the_fingers():
     assert r.max_penetration <= 0.005, r.max_penetration
     assert not r.constraint_used
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_short_lever_is_held_by_both_fingers():
+    """A 73 mm lever on a pull door: side by side, the two fingers on top stood 66 mm apart
+    and the tip-side one closed past the lever's tip, so one finger alone pressed it and the
+    lever slipped from under it at every turn (the door never gave). Closed side by side
+    (gripper.isosceles_base_angle) both press it, the lever turns to its stop and the door
+    is pulled open."""
+    spec = _spec("s000023")
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "pull"
+    assert spec.handle["params"]["length"] < 0.075
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    closed = [e for e in r.events if e["kind"] == "grasp" and "forces" in e]
+    assert closed, [e["message"] for e in r.events]
+    assert closed[0]["forces"]["finger_1"] > 0.5 and closed[0]["forces"]["finger_2"] > 0.5, closed[0]["forces"]
+    assert r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0, (r.door_max_deg, r.door_final_deg)
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.criteria["unlatched_by_hand"]
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [5, 19])
+def test_a_push_bar_scene_of_the_standard_set_is_a_push_door_now(index):
+    """Scenes 5 and 19 of the standard config were push bars on pull doors under generator
+    0.4.0: pulled, the bar's spring lets the bar out and the latch catches again before the
+    leaf leaves the frame, a scene no robot opens by the bar. Made by this generator (EN 1125:
+    the bar on the face the door opens away from) they are push doors, and the bar is
+    pressed and the door pushed open."""
+    from generators.config import load_config
+    from generators.scene.spec import sample_scene
+    cfg = load_config("configs/datasets/standard.yaml")
+    spec = sample_scene(cfg, index)
+    assert spec.handle["type"] == "push_bar" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=cfg, time_limit=40.0)
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)

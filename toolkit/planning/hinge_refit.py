@@ -17,6 +17,12 @@ MIN_TURN = math.radians(8.0)
 RADIUS_RANGE = (0.25, 1.6)
 
 
+def turn_about_vertical(T0: np.ndarray, T1: np.ndarray) -> float:
+    """Signed angle (rad, about world +z) by which the pose T0 turns into T1 (world 4x4)."""
+    R = np.asarray(T1, float)[:3, :3] @ np.asarray(T0, float)[:3, :3].T
+    return math.atan2(R[1, 0], R[0, 0])
+
+
 def refit_hinge(T0: np.ndarray, T1: np.ndarray, axis_point, axis, max_shift: float):
     """The vertical hinge axis through which the hand pose T0 turns into T1 (world 4x4).
 
@@ -27,8 +33,7 @@ def refit_hinge(T0: np.ndarray, T1: np.ndarray, axis_point, axis, max_shift: flo
     has, or a centre too far from the planned axis).
     """
     c = np.asarray(axis_point, float)
-    R = np.asarray(T1, float)[:3, :3] @ np.asarray(T0, float)[:3, :3].T
-    turned = math.atan2(R[1, 0], R[0, 0])  # about the vertical
+    turned = turn_about_vertical(T0, T1)
     if abs(turned) < MIN_TURN:
         return c, None
     ct, st = math.cos(turned), math.sin(turned)

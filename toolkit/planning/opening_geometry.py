@@ -96,7 +96,7 @@ def build_ctx(p: DoorPercept, base_pose: np.ndarray, cfg: PlanningConfig) -> dic
         "pre_grasp_point": pattern.pre_grasp_point, "approach": pattern.approach,
         "orientation": pattern.orientation, "grasp_way": pattern.grasp_way,
         "finger_points": pattern.finger_points,
-        "rotation_center": p.rotation_center, "spindle_axis": p.spindle_axis,
+        "rotation_center": p.rotation_center, "spindle_axis": p.spindle_axis, "length": p.length,
         "turn_limit": TURN_LIMIT.get(p.type),
         "hinge_axis_point": p.door_axis_point, "open_axis": open_axis, "hinge_foot": hinge_foot,
         "hinge_pin_point": hinge_pin_point(p.door_axis_point, n, p.opening, cfg.door_thickness),
@@ -119,7 +119,17 @@ def reach_params(ctx: Mapping[str, Any]) -> tuple[dict, dict, dict]:
             jsonable({"tcp_position": ctx["pre_grasp_point"], "tcp_orientation": R,
                       "approach": ctx["approach"], "standoff": ctx["config"]["standoff"]}),
             jsonable({"tcp_position": ctx["grasp_point"], "tcp_orientation": R,
-                      "grasp_way": ctx["grasp_way"], "finger_points": ctx["finger_points"]}))
+                      "grasp_way": ctx["grasp_way"], "finger_points": ctx["finger_points"],
+                      "grip_to_tip": grip_to_tip(ctx)}))
+
+
+def grip_to_tip(ctx: Mapping[str, Any]) -> float | None:
+    """A lever's length left beyond the grasp point (m): its spindle-to-tip length less the
+    grasp point's distance from the rotation centre; None for other handles or without a
+    length. The hand narrows its fingers' spread on a lever too short for it (the skills)."""
+    if ctx["type"] != "lever" or ctx.get("length") is None or ctx.get("rotation_center") is None:
+        return None
+    return float(ctx["length"]) - float(np.linalg.norm(_a(ctx["grasp_point"]) - _a(ctx["rotation_center"])))
 
 
 def turn_params(ctx: Mapping[str, Any], tcp) -> dict[str, Any]:

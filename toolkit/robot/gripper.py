@@ -33,6 +33,29 @@ CLOSE_PROXIMAL = math.radians(60.0)
 CLOSE_DISTAL = math.radians(30.0)
 
 
+# The isosceles way's fingers 1 and 2 stand this far (m) either side of the palm axis along
+# the grip, and this far (m) from it across, on their sites of the palm circle.
+ISOSCELES_HALF_SPREAD = model.FINGER_CIRCLE * math.sin(model.FINGER_SITE_ANGLE["finger_1"])
+FINGER_SITE_REACH = model.FINGER_CIRCLE * math.cos(model.FINGER_SITE_ANGLE["finger_1"])
+
+
+def isosceles_base_angle(grip_to_tip: float | None) -> float | None:
+    """The finger base angle (rad) for the isosceles way on a lever with `grip_to_tip` (m) of
+    its length beyond the grasp point (the palm axis), or None for the way's own (0).
+
+    Side by side (base angle 0) fingers 1 and 2 close ISOSCELES_HALF_SPREAD either side of
+    the palm axis: on a lever so short that the tip-side finger would close wholly beyond
+    its tip (farther past it than half a phalanx's width), one finger alone would press
+    it. Turned in by theta the two close toward each other, meeting a grip on the palm axis
+    ISOSCELES_HALF_SPREAD - FINGER_SITE_REACH tan(theta) either side of it: the angle
+    that puts them side by side, a phalanx's width apart, within the equilateral way's."""
+    half_width = 0.5 * model.PHALANX_WIDTH
+    if grip_to_tip is None or ISOSCELES_HALF_SPREAD - grip_to_tip <= half_width:
+        return None
+    theta = math.atan2(ISOSCELES_HALF_SPREAD - half_width, FINGER_SITE_REACH)
+    return min(theta, BASE_ANGLE["equilateral"])
+
+
 def pad_force_limit() -> float:
     """The largest normal force (N) on a pad that the finger's drives can react anywhere on
     it: the distal joint's data-sheet moment (datasheets.md) at the pad's end nearest that

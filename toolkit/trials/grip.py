@@ -45,31 +45,42 @@ class GripController:
     def __init__(self, robot):
         self.robot = robot
         self.way = "equilateral"
+        # rad: the finger base angle of this grasp when not the way's own (a narrowed
+        # isosceles spread on a short lever, gripper.isosceles_base_angle), else None.
+        self.base_angle: float | None = None
 
     def set(self, targets: dict[str, float], moments: dict[str, float] | None = None) -> None:
         gripper.command_fingers(self.robot, targets, moments)
 
-    def preshape(self, way: str) -> None:
-        self.way = way
+    def _shaped(self, targets: dict[str, float]) -> dict[str, float]:
+        """The way's targets with this grasp's finger base angle."""
+        if self.base_angle is None:
+            return targets
+        return {**targets, **{n: self.base_angle for n in gripper.BASE_JOINTS}}
+
+    def preshape(self, way: str, base_angle: float | None = None) -> None:
+        """Open in `way`; base_angle (rad): the finger base angle when not the way's own."""
+        self.way, self.base_angle = way, base_angle
         if way == "isosceles":
             # A lever's grip is short and clear of the frame: the full opening.
-            self.set(gripper.open_configuration(way))
+            self.set(self._shaped(gripper.open_configuration(way)))
         else:
-            self.set(gripper.close_targets(way, PRESHAPE_PROXIMAL, -PRESHAPE_PROXIMAL))
+            self.set(self._shaped(gripper.close_targets(way, PRESHAPE_PROXIMAL, -PRESHAPE_PROXIMAL)))
 
     def open(self, way: str | None = None) -> None:
-        self.way = way or self.way
-        self.set(gripper.open_configuration(self.way))
+        if way is not None and way != self.way:
+            self.way, self.base_angle = way, None
+        self.set(self._shaped(gripper.open_configuration(self.way)))
 
     def open_fingers(self) -> None:
         """Open fingers 1 and 2, the thumb held where its encoders read it."""
-        targets = gripper.open_configuration(self.way)
+        targets = self._shaped(gripper.open_configuration(self.way))
         now = gripper.hand_joint_positions(self.robot)
         targets.update({n: now[n] for n in targets if n.startswith("sdh_thumb")})
         self.set(targets)
 
     def open_wider(self) -> None:
-        self.set(gripper.close_targets(self.way, PRESHAPE_PROXIMAL * 2.5, 0.0))
+        self.set(self._shaped(gripper.close_targets(self.way, PRESHAPE_PROXIMAL * 2.5, 0.0)))
 
     def fold(self) -> None:
         """Fingers half closed, out of the way, for travelling and palm pushes."""
@@ -82,7 +93,7 @@ class GripController:
         proximal, 1.4 N*m distal). In the isosceles way the thumb below stays where its
         encoders read it: closing on as the lever turns away from it, it would curl in
         behind the lever and drag lever and door with it when the hand opens."""
-        targets = gripper.close_targets(self.way)
+        targets = self._shaped(gripper.close_targets(self.way))
         if self.way == "isosceles":
             now = gripper.hand_joint_positions(self.robot)
             targets.update({n: now[n] for n in targets if n.startswith("sdh_thumb")})
@@ -94,4 +105,4 @@ class GripController:
         moments = closing_moments(self.way, force)
         if self.way != "isosceles" and force is None:
             moments = None  # the data sheet's moments as they are
-        self.set(gripper.close_targets(self.way), moments)
+        self.set(self._shaped(gripper.close_targets(self.way)), moments)

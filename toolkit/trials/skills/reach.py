@@ -4,7 +4,11 @@ a little deeper or shallower where fewer than two fingers touch), press (palm on
 bar). Frames and units as in `skills.base`."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from toolkit.robot import gripper
 
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
@@ -42,7 +46,12 @@ class PreGrasp(Skill):
         if contact is not None and contact.name == "grasp":
             way = contact.params["grasp_way"]
             ctx.R_hand = ctx.hand_correction(contact.params["tcp_orientation"], way, ctx.to_latch())
-            ctx.grip.preshape(way)
+            ctx.grip.preshape(way, gripper.isosceles_base_angle(contact.params.get("grip_to_tip"))
+                              if way == "isosceles" else None)
+            if ctx.grip.base_angle is not None:
+                ctx.log("grasp", f"a lever {1000 * contact.params['grip_to_tip']:.0f} mm long beyond the grasp: "
+                                 f"the fingers close side by side (base angle "
+                                 f"{math.degrees(ctx.grip.base_angle):.0f} deg)")
         T = ctx.world_pose(p["tcp_position"], p["tcp_orientation"])
         ctx.pre_grasp_point = p["tcp_position"]
         far = T.copy()
@@ -96,7 +105,7 @@ def regrasp(ctx: SkillContext, p, why: str) -> dict[str, float]:
     """Open, go in along the approach to the planned grasp point from where the hand is now,
     close again: after a slip or a grasp that missed. Returns the pads' forces."""
     ctx.regrasps += 1
-    ctx.grip.preshape(ctx.grip.way)
+    ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
     ctx.ctrl.wait(0.4)
     ctx.in_from_here(p["tcp_position"], p["tcp_orientation"], "regrasp", n=3)
     forces = ctx.close_hand()
@@ -123,7 +132,7 @@ class Grasp(Skill):
         for off in REGRASP_OFFSETS:
             if touching_fingers(forces) >= 2:
                 break
-            ctx.grip.preshape(ctx.grip.way)
+            ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
             ctx.ctrl.wait(0.4)
             target = np.asarray(p["tcp_position"], float) + off * approach
             ctx.in_from_here(target, p["tcp_orientation"], "regrasp", n=3)

@@ -14,7 +14,7 @@ import numpy as np
 
 from toolkit.planning import arcs
 from toolkit.planning.base_placement import carried_poses
-from toolkit.planning.hinge_refit import refit_hinge
+from toolkit.planning.hinge_refit import MIN_TURN, refit_hinge, turn_about_vertical
 
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
@@ -27,6 +27,12 @@ HINGE_REFIT_MAX = 0.6
 # m between the commanded and the measured TCP at the end of the swing: the door held the
 # hand back.
 HELD_BACK = 0.04
+# Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
+# re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
+CARRY_MARGIN = 2
+# A carry that turns the hand by less than this share of its commanded angle has stalled:
+# the leaf no longer comes along (caught, blocked, or out of the hand).
+STALL_SHARE = 0.25
 
 
 def arc_from_here(ctx: SkillContext, p, what: str, angle: float, seg_time: float, base_weight=None,
@@ -93,19 +99,26 @@ class Swing(Skill):
         """Carried round the planned hinge by HINGE_REFIT_ANGLE, then by that much again and
         again, each time round the hinge re-estimated from the hand's whole path so far: an
         axis a few centimetres off moves the hand off the handle's arc in proportion to the
-        angle turned, and a longer path fixes the centre better."""
+        angle turned, and a longer path fixes the centre better.
+
+        Bounded by max_carries(angle) carries, and by the hand's measured turn (encoders):
+        a carry that turns it by less than STALL_SHARE of its command ends the swing as a
+        failure (latch_not_freed while the pads still touch the handle, slipped when not)."""
         ctx.planned_paths["swing"] = np.array([ctx.world(w) for w in p["waypoints"]])
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
         c0, k0 = c, k
         T0 = ctx.sensors.tcp_pose()
         rest = p["angle"]
-        while rest > 1e-3:
+        for _ in range(max_carries(p["angle"])):
             part = min(HINGE_REFIT_ANGLE, rest)
+            before = ctx.sensors.tcp_pose()
             carry(ctx, c, k, part)
             rest -= part
+            after = ctx.sensors.tcp_pose()
+            _check_turning(ctx, abs(turn_about_vertical(before, after)), part, abs(turn_about_vertical(T0, after)))
             if rest <= 1e-3:
                 return
-            c_fit, turned = refit_hinge(T0, ctx.sensors.tcp_pose(), c0, k0, HINGE_REFIT_MAX)
+            c_fit, turned = refit_hinge(T0, after, c0, k0, HINGE_REFIT_MAX)
             if turned is None:
                 continue
             moved = float(np.linalg.norm((c_fit - arcs.foot_on_axis(c_fit, c0, k0))[:2]))
@@ -114,3 +127,25 @@ class Swing(Skill):
             # Vertical through the fitted centre, same sense of turning.
             k = np.array([0.0, 0.0, 1.0 if k0[2] >= 0 else -1.0])
             c, rest = c_fit, p["angle"] - turned
+        raise ExecutionFailure("latch_not_freed", f"the door stalled: {max_carries(p['angle'])} carries turned the "
+                                                  f"hand {math.degrees(p['angle'] - rest):.0f} deg of "
+                                                  f"{math.degrees(p['angle']):.0f}")
+
+
+def max_carries(angle: float) -> int:
+    """How many carries a pull of `angle` (rad) may take: its HINGE_REFIT_ANGLE parts and
+    CARRY_MARGIN more."""
+    return int(math.ceil(angle / HINGE_REFIT_ANGLE - 1e-9)) + CARRY_MARGIN
+
+
+def _check_turning(ctx: SkillContext, gained: float, commanded: float, total: float) -> None:
+    """ExecutionFailure when a carry commanded to turn `commanded` rad turned the hand by
+    `gained` < STALL_SHARE of it (`total`: rad turned since the swing began). A last part
+    shorter than the re-fit's MIN_TURN is not judged: the arm's lag is its size there."""
+    if gained >= STALL_SHARE * commanded or commanded < MIN_TURN:
+        return
+    held = ctx.hold != "contact" or ctx.sensors.touching(1)
+    raise ExecutionFailure("latch_not_freed" if held else "slipped",
+                           f"the door stalled: a carry of {math.degrees(commanded):.0f} deg turned the hand "
+                           f"{math.degrees(gained):.1f} deg ({math.degrees(total):.0f} deg in all)"
+                           + ("" if held else ", the hand off the handle"))

@@ -154,7 +154,7 @@ class Unlatch(Skill):
             if attempt + 1 < LATCH_TRIES:
                 # Back to where the turn began and take the handle again.
                 ctx.log("unlatch", "the door does not give: the hand turns back and grasps again")
-                ctx.grip.preshape(ctx.grip.way)
+                ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
                 ctx.ctrl.wait(0.3)
                 ctx.ctrl.move_to(start, settle=0.2)
                 regrasp(ctx, ctx.step("grasp").params, "latch still engaged")

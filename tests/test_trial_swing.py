@@ -1,0 +1,84 @@
+"""The carried pull of a door (toolkit/trials/skills/swing.py Swing._pull) on a stand-in
+robot: a hand that turns about a hinge by a set share of each commanded carry, read back as
+its encoders would. A door that stops coming along ends the swing as a failure within the
+carries its angle needs, instead of carrying on to the trial's time limit.
+
+World frame z up; hinge at the origin, the hand 0.8 m from it; radians.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from toolkit.trials.failures import ExecutionFailure
+from toolkit.trials.skills import swing
+
+RADIUS = 0.8  # m, hand from the hinge
+
+
+def _pose(turned: float) -> np.ndarray:
+    """The hand's pose after the leaf turned `turned` rad about the vertical through 0."""
+    c, s = math.cos(turned), math.sin(turned)
+    T = np.eye(4)
+    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, 3] = [RADIUS * c, RADIUS * s, 1.0]
+    return T
+
+
+class _Door:
+    """Turns the hand by share(i) of the i-th carry's commanded angle; counts the carries."""
+
+    def __init__(self, share, touching=True):
+        self.share, self.turned, self.carries, self.touching_ = share, 0.0, 0, touching
+
+    def carry(self, ctx, c, k, angle):
+        self.turned += self.share(self.carries) * angle
+        self.carries += 1
+
+    def tcp_pose(self):
+        return _pose(self.turned)
+
+    def touching(self, *_):
+        return self.touching_
+
+
+def _pull(monkeypatch, door: _Door, angle=math.radians(80.0)):
+    monkeypatch.setattr(swing, "carry", door.carry)
+    ctx = SimpleNamespace(sensors=door, hold="contact", planned_paths={}, world=lambda p: np.asarray(p, float),
+                          world_R=lambda R: np.asarray(R, float), log=lambda *a, **k: None)
+    p = {"waypoints": [[RADIUS, 0.0, 1.0]], "axis_point": [0.0, 0.0, 1.0], "axis": [0.0, 0.0, 1.0], "angle": angle}
+    swing.Swing()._pull(ctx, p)
+
+
+def test_a_door_that_comes_along_is_carried_to_the_angle(monkeypatch):
+    door = _Door(lambda i: 0.9)  # the compliant hand lags the command by a tenth
+    _pull(monkeypatch, door)
+    assert door.turned >= math.radians(80.0) - swing.HINGE_REFIT_ANGLE, math.degrees(door.turned)
+    assert door.carries <= swing.max_carries(math.radians(80.0))
+
+
+def test_a_held_door_stalls_at_the_first_carry(monkeypatch):
+    door = _Door(lambda i: 0.05)  # latched: the hand is held back
+    with pytest.raises(ExecutionFailure) as e:
+        _pull(monkeypatch, door)
+    assert e.value.cause == "latch_not_freed" and "stalled" in str(e.value)
+    assert door.carries == 1
+
+
+def test_a_door_lost_from_the_hand_is_a_slip(monkeypatch):
+    door = _Door(lambda i: 1.0 if i < 2 else 0.0, touching=False)
+    with pytest.raises(ExecutionFailure) as e:
+        _pull(monkeypatch, door)
+    assert e.value.cause == "slipped" and door.carries == 3
+
+
+def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
+    # Each carry turns the hand a third of its command: not stalled, but never there.
+    door = _Door(lambda i: 0.3)
+    with pytest.raises(ExecutionFailure) as e:
+        _pull(monkeypatch, door)
+    assert e.value.cause == "latch_not_freed"
+    assert door.carries == swing.max_carries(math.radians(80.0)) == 4 + swing.CARRY_MARGIN
