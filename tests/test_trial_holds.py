@@ -150,3 +150,22 @@ def test_a_push_bar_scene_of_the_standard_set_is_a_push_door_now(index):
     assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_knob_near_the_latch_edge_is_turned_back_when_its_hand_meets_the_jamb():
+    """A knob 55 mm from the latch edge of a push door, turned past its latch: as the leaf
+    swings in, the digit the turn brought round to the latch side runs into the jamb's
+    lining (the hand held 80 mm back and over 900 N on the thumb), and wedged there it drags
+    the door shut as the hand lets go. Held back by a millimetre the swing ends, the hand
+    rolls the knob back until its digits straddle the latch side, lets go, and the palm
+    pushes the door open."""
+    spec = _spec("s000014")
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "push"
+    assert spec.handle["latch_inset"] < 0.06
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    held = [e for e in r.events if e["kind"] == "swing" and "held_back" in e]
+    assert held, [e["message"] for e in r.events]
+    assert r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0, (r.door_max_deg, r.door_final_deg)
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)

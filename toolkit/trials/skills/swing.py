@@ -15,6 +15,7 @@ import numpy as np
 from toolkit.planning import arcs
 from toolkit.planning.base_placement import carried_poses
 from toolkit.planning.hinge_refit import MIN_TURN, refit_hinge, turn_about_vertical
+from toolkit.robot.model import FINGER_SITE_ANGLE
 
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
@@ -27,6 +28,10 @@ HINGE_REFIT_MAX = 0.6
 # m between the commanded and the measured TCP at the end of the swing: the door held the
 # hand back.
 HELD_BACK = 0.04
+# m of it at a waypoint of a knob's push swing: the hand has met the frame (Swing._push_knob).
+# A free swing lags 0.1-0.2 mm; against the jamb's lining the lag runs 0.5, 1.1, 2.3, 6.7 mm
+# over four waypoints while the digit's load rises past the pads' limit.
+KNOB_HELD_BACK = 0.001
 # Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
 # re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
 CARRY_MARGIN = 2
@@ -35,18 +40,28 @@ CARRY_MARGIN = 2
 STALL_SHARE = 0.25
 
 
-def arc_from_here(ctx: SkillContext, p, what: str, angle: float, seg_time: float, base_weight=None,
-                  n: int = 10) -> None:
-    """The plan's arc (axis_point, axis in the plan frame) started from the commanded TCP
-    pose and turned by `angle` (rad): the hand keeps whatever it holds as it is now."""
+def arc_path(ctx: SkillContext, p, what: str, angle: float, base_weight=None, n: int = 10) -> list[np.ndarray]:
+    """Configurations along the plan's arc (axis_point, axis in the plan frame) started from
+    the commanded TCP pose and turned by `angle` (rad): the hand keeps whatever it holds as
+    it is now."""
     ctrl = ctx.ctrl
     T0 = ctx.robot.tcp_pose(ctrl.q_cmd)
     c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
     pos, rot = arcs.arc_waypoints(arcs.foot_on_axis(T0[:3, 3], c, k), k, T0[:3, 3], angle, n, T0[:3, :3])
     ctx.planned_paths.setdefault(what, np.array([ctx.world(w) for w in p["waypoints"]]))
-    qs = ctrl.ik_path([pose(x, R) for x, R in zip(pos[1:], rot[1:])], ctrl.q_cmd, base_weight=base_weight,
-                      what=what)
-    ctrl.follow(qs, seg_time=seg_time)
+    return ctrl.ik_path([pose(x, R) for x, R in zip(pos[1:], rot[1:])], ctrl.q_cmd, base_weight=base_weight,
+                        what=what)
+
+
+def arc_from_here(ctx: SkillContext, p, what: str, angle: float, seg_time: float, base_weight=None,
+                  n: int = 10) -> None:
+    """The hand along arc_path."""
+    ctx.ctrl.follow(arc_path(ctx, p, what, angle, base_weight, n), seg_time=seg_time)
+
+
+def lag(ctx: SkillContext) -> float:
+    """m between the commanded and the measured TCP (encoders)."""
+    return float(np.linalg.norm(ctx.robot.tcp_pose(ctx.ctrl.q_cmd)[:3, 3] - ctx.sensors.tcp_pose()[:3, 3]))
 
 
 def carried(ctx: SkillContext, c: np.ndarray, k: np.ndarray, angle: float, n: int) -> list[np.ndarray]:
@@ -84,16 +99,66 @@ class Swing(Skill):
     def run(self, ctx: SkillContext, p) -> None:
         if p.get("base_follows"):
             self._pull(ctx, p)
+        elif ctx.handle_type == "knob":
+            self._push_knob(ctx, p)
         else:
             arc_from_here(ctx, p, "swing", p["angle"], seg_time=0.2, base_weight=20.0)
         ctx.ctrl.wait(0.2)
-        lag = float(np.linalg.norm(ctx.robot.tcp_pose(ctx.ctrl.q_cmd)[:3, 3] - ctx.sensors.tcp_pose()[:3, 3]))
-        if lag > HELD_BACK:
-            raise ExecutionFailure("latch_not_freed", f"the door held the hand {1000 * lag:.0f} mm back from "
+        held = lag(ctx)
+        if held > HELD_BACK:
+            raise ExecutionFailure("latch_not_freed", f"the door held the hand {1000 * held:.0f} mm back from "
                                                       f"its path after the swing")
         if ctx.hold == "contact" and ctx.step("grasp") is not None and not ctx.sensors.touching(1):
             ctx.slips += 1
             ctx.log("slip", "the hand no longer touches the handle at the end of the swing")
+
+    def _push_knob(self, ctx: SkillContext, p) -> None:
+        """A push door swung by its knob, the hand watched for being held back at every
+        waypoint: a knob sits a backset from the latch edge, and the digit the turn brought
+        round to the latch side meets the jamb's lining as the leaf swings in. Held back by
+        more than KNOB_HELD_BACK, the hand stops where it is, the door ajar and its latch
+        clear of the strike, and turns the knob back (untwisting the digit out from between
+        knob and lining, which would drag the door shut as the hand lets go); the palm
+        pushes the door on from there (the plan's release, reposition and push)."""
+        ctrl = ctx.ctrl
+        # The plain swing's pace (10 waypoints of 0.2 s), watched four times as often.
+        for i, q in enumerate(arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=40)):
+            ctrl.move_to(q, min_time=0.05, settle=0.0)
+            held = lag(ctx)
+            if held > KNOB_HELD_BACK:
+                ctx.log("swing", f"the hand is held {1000 * held:.0f} mm back at waypoint {i + 1}: the swing "
+                                 f"ends there and the knob is turned back", held_back=held)
+                ctrl.q_cmd = ctx.sensors.joint_positions()
+                ctrl.wait(0.1)
+                self._turn_back(ctx)
+                return
+        ctrl.wait(0.1)
+
+    @staticmethod
+    def _turn_back(ctx: SkillContext) -> None:
+        """The hand rolled about its approach (the knob's spindle: a knob is grasped on its
+        axis) back toward the roll it grasped with, holding the knob, as far as the first
+        roll that puts a digit on the hinge side and the other two 60 deg either side of the
+        latch side (the farthest all three stand from the lining); not past the grasp's
+        roll (the knob at rest). Without a latch side known, back to the grasp's roll."""
+        grasp = ctx.step("grasp")
+        T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
+        x, y, z = T[:3, 0], T[:3, 1], T[:3, 2]
+        x0 = (ctx.world_R(grasp.params["tcp_orientation"]) @ ctx.R_hand)[:, 0]
+        x0 = x0 - (x0 @ z) * z
+        roll = math.atan2(float(np.cross(x, x0) @ z), float(x @ x0))
+        to_latch = ctx.to_latch()
+        if to_latch is not None:
+            hinge = math.atan2(-float(to_latch @ y), -float(to_latch @ x))
+            rolls = [(hinge - a + math.pi) % (2 * math.pi) - math.pi for a in FINGER_SITE_ANGLE.values()]
+            back = [r for r in rolls if r * roll >= 0 and abs(r) <= abs(roll) + 1e-6]
+            roll = min(back, key=abs) if back else roll
+        ctx.log("swing", f"the hand rolls {math.degrees(roll):.0f} deg back about the knob", roll=roll)
+        target = T.copy()
+        target[:3, :3] = arcs.rotation_matrix(z, roll) @ T[:3, :3]
+        q, ok, _ = ctx.robot.solve_ik(target, ctx.ctrl.q_cmd, base_weight=50.0, restarts=1)
+        if ok:
+            ctx.ctrl.move_to(q, min_time=0.6, settle=0.2)
 
     def _pull(self, ctx: SkillContext, p) -> None:
         """Carried round the planned hinge by HINGE_REFIT_ANGLE, then by that much again and
