@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from generators.config import load_config
-from generators.scene.spec import SceneSpec, sample_scene
+from generators.sampling import scene_rng
+from generators.scene.spec import SceneSpec, sample_door, sample_scene
 from toolkit.trials.batch import report, wilson
 from toolkit.trials.execute import CAUSES
 from toolkit.trials.record import read_trial_mcap, write_trial_mcap
@@ -21,9 +22,12 @@ CFG = load_config("configs/datasets/demo.yaml", scenes=200, views=1)
 def _find(htype: str, opening: str = "push"):
     if (htype, opening) == ("push_bar", "pull"):
         # The generator puts push bars on push doors alone (EN 1125); the planner keeps its
-        # method for one on a pull door (held, pressed and pulled), tried on a scene made so.
-        s = _find("push_bar", "push")
-        return SceneSpec(**{**s.to_dict(), "door": {**s.door, "opening": "pull"}})
+        # method for one on a pull door (held, pressed and pulled), tried on the first push
+        # bar whose door was drawn a pull door: the scene generator 0.4.0 made.
+        for i in range(200):
+            s = sample_scene(CFG, i)
+            if s.handle["type"] == "push_bar" and sample_door(CFG, scene_rng(CFG.seed, i, stream=0))["opening"] == "pull":
+                return SceneSpec(**{**s.to_dict(), "door": {**s.door, "opening": "pull"}})
     for i in range(200):
         s = sample_scene(CFG, i)
         if s.handle["type"] == htype and s.door["opening"] == opening:
