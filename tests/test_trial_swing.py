@@ -86,25 +86,19 @@ def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
 
 def _push_knob(monkeypatch, lags):
     """Swing._push_knob on a stand-in hand whose lag (m) at each of the 40 waypoints is
-    lags[i]; returns whether the knob was turned back."""
-    turned_back = []
-    monkeypatch.setattr(swing, "arc_path", lambda ctx, p, what, angle, base_weight=None, n=10: [None] * n)
+    lags[i]; returns whether the knob was turned back, and the waypoints moved through."""
+    turned_back, moved = [], []
+    monkeypatch.setattr(swing, "arc_path", lambda ctx, p, what, angle, base_weight=None, n=10: list(range(n)))
     it = iter(lags)
     monkeypatch.setattr(swing, "lag", lambda ctx: next(it))
     monkeypatch.setattr(swing.Swing, "_turn_back", staticmethod(lambda ctx: turned_back.append(True)))
-    ctrl = SimpleNamespace(move_to=lambda *a, **k: None, wait=lambda *a: None, q_cmd=None)
+    ctrl = SimpleNamespace(move_to=lambda q, **k: moved.append(q), wait=lambda *a: None, q_cmd=None)
     ctx = SimpleNamespace(ctrl=ctrl, sensors=SimpleNamespace(joint_positions=lambda: None), log=lambda *a, **k: None)
     swing.Swing()._push_knob(ctx, {"angle": math.radians(10.0)})
-    return bool(turned_back)
+    return bool(turned_back), len(moved)
 
 
-def test_a_knobs_swing_held_by_the_jamb_turns_the_knob_back(monkeypatch):
-    # A free swing lags 0.1-0.2 mm; the jamb holds the hand from waypoint 21 (5 deg) on.
-    assert not _push_knob(monkeypatch, [0.0002] * 40)
-    assert _push_knob(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023])
-
-
-def test_a_knobs_swing_held_from_its_start_is_a_latched_door(monkeypatch):
-    with pytest.raises(ExecutionFailure) as e:
-        _push_knob(monkeypatch, [0.004])
-    assert e.value.cause == "latch_not_freed"
+def test_a_knobs_swing_held_by_the_jamb_stops_and_turns_the_knob_back(monkeypatch):
+    # A free swing lags 0.1-0.2 mm; the jamb holds the hand from waypoint 20 (5 deg) on.
+    assert _push_knob(monkeypatch, [0.0002] * 40) == (False, 40)
+    assert _push_knob(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023]) == (True, 21)

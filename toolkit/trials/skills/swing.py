@@ -32,8 +32,6 @@ HELD_BACK = 0.04
 # A free swing lags 0.1-0.2 mm; against the jamb's lining the lag runs 0.5, 1.1, 2.3, 6.7 mm
 # over four waypoints while the digit's load rises past the pads' limit.
 KNOB_HELD_BACK = 0.001
-# rad of the swing within which a hand held back that way is held by the latch, not the jamb.
-KNOB_LATCHED_WITHIN = math.radians(2.0)
 # Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
 # re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
 CARRY_MARGIN = 2
@@ -124,14 +122,9 @@ class Swing(Skill):
         pushes the door on from there (the plan's release, reposition and push)."""
         ctrl = ctx.ctrl
         # The plain swing's pace (10 waypoints of 0.2 s), watched four times as often.
-        n = 40
-        for i, q in enumerate(arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=n)):
+        for i, q in enumerate(arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=40)):
             ctrl.move_to(q, min_time=0.05, settle=0.0)
             held = lag(ctx)
-            if held > KNOB_HELD_BACK and (i + 1) * p["angle"] / n < KNOB_LATCHED_WITHIN:
-                # Held from the start: the door is still in its latch, whatever the test said.
-                raise ExecutionFailure("latch_not_freed", f"the door held the hand {1000 * held:.0f} mm back "
-                                                          f"at the start of the swing")
             if held > KNOB_HELD_BACK:
                 ctx.log("swing", f"the hand is held {1000 * held:.0f} mm back at waypoint {i + 1}: the swing "
                                  f"ends there and the knob is turned back", held_back=held)
