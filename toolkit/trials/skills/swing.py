@@ -99,7 +99,9 @@ class Swing(Skill):
     def run(self, ctx: SkillContext, p) -> None:
         if p.get("base_follows"):
             self._pull(ctx, p)
-        elif ctx.handle_type == "knob":
+        elif ctx.handle_type == "knob" and ctx.hold == "contact":
+            # (The constraint ablation's welded hand lags from the first waypoint on: it
+            # keeps the plain swing.)
             self._push_knob(ctx, p)
         else:
             arc_from_here(ctx, p, "swing", p["angle"], seg_time=0.2, base_weight=20.0)
