@@ -141,6 +141,11 @@ _prior("door.leaf_min_width", 0.5, "m",
        "bound one leaf",
        "DIN 18101: the narrowest nominal leaf is 610 mm (Baurichtmass 625 mm); US interior doors start at "
        "24 in (610 mm); 0.5 m leaves margin for a leaf seen turned")
+_prior("door.leaf_max_width", 1.3, "m",
+       "a single door leaf is at most this wide between its casings, so a flat run of the leaf's plane wider "
+       "than this is no leaf alone (a wall of its colour is part of it)",
+       "DIN 18101: the widest nominal single leaf is 1250 mm Baurichtmass (leaf about 1235 mm); US "
+       "commercial single doors go to 48 in (1219 mm); 1.3 m leaves margin for the casing's blur")
 _prior("door.latch_edge_max", 0.3, "m",
        "a handle's centre lies within this of the door's latch edge, so the hinge edge is the farther one",
        "DIN 18251 mortice locks: backsets (Dornmass, lock edge to spindle) of 55-100 mm, 55 mm for "

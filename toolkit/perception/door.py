@@ -21,7 +21,7 @@ and the k-d-tree region growing, and the edges are taken per 2 cm band of plane 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from matplotlib.path import Path as PolygonPath
@@ -36,6 +36,7 @@ from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_w
                          column_line, column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
                          plane_heights_rows, run_threshold, solid_ends)
 from .filters import grid_colours, row_median_filter, voxel_grid
+from .leaf_bounds import CASING_INSIDE, leaf_stretch
 from .morphology import dilate4, fill_holes, row_binary_closing
 from .plane_regions import plane_regions
 from .ransac import orient_normal_towards, segment_plane
@@ -249,7 +250,46 @@ class DoorDetector:
                                bool(np.mean(bound_r[ok]) < BOUNDARY_ROWS), pitch, solid_r)
         outline = self._outline(ends, plane)
         casings = self._casings(height[ok], pts_img, rows, plane, pitch, sub[ok][..., 2])
-        return Door(plane, ends, outline, filled, s, left, right, casings)
+        return self._within_casings(Door(plane, ends, outline, filled, s, left, right, casings), p_s)
+
+    def _within_casings(self, door: Door, grid: np.ndarray) -> Door:
+        """The door bounded by the casing strips round its leaf where its region runs past them
+        (leaf_bounds.leaf_stretch: a leaf merged with a wall of its colour, or the wall alone):
+        each edge outside the leaf's stretch (or clipped, or missing) becomes the side of the
+        casing facing the leaf; the region becomes the grid cells (grid (h, w, 3) points of the
+        strided image, camera frame) between the new edges on the region's rows, the outline and
+        points the edges' lines. Unchanged when no casing was found or they bound the region."""
+        if not door.casings:
+            return door
+        ref = np.median(door.points, axis=0)
+        across = door.across(door.casings[0][0])
+
+        def offset(e: Edge) -> float:
+            return float((e.point_at_height_of(ref) - ref) @ across)
+
+        strips = [(offset(lo), offset(hi)) for lo, hi in door.casings]
+        found = tuple(e is not None and not e.clipped for e in (door.left, door.right))
+        run = (-np.inf if door.left is None else offset(door.left), np.inf if door.right is None else offset(door.right))
+        pick = leaf_stretch(strips, run, found)
+        if pick is None:
+            return door
+        (lo, i0), (hi, i1) = pick
+        found_edges = {-1: door.left, -2: door.right}
+        # An edge found inside its half of the leaf's stretch is the leaf's own boundary: it stays.
+        mid = 0.5 * (lo + hi)
+        left = found_edges[i0] if i0 < 0 else door.left if found[0] and lo - CASING_INSIDE <= run[0] <= mid \
+            else door.casings[i0][1]
+        right = found_edges[i1] if i1 < 0 else door.right if found[1] and mid <= run[1] <= hi + CASING_INSIDE \
+            else door.casings[i1][0]
+        if left is door.left and right is door.right:
+            return door
+        leaf = replace(door, left=left, right=right)
+        rows = np.flatnonzero(door.region_mask.any(axis=1))
+        cells = np.isfinite(grid).all(axis=2)
+        cells[:rows[0]] = cells[rows[-1] + 1:] = False
+        cells[cells] = leaf.between_edges(grid[cells].astype(np.float64))
+        points = np.concatenate([left.support, right.support])
+        return replace(leaf, points=points, outline=self._outline(points, door.plane), region_mask=cells)
 
     def _casings(self, height: np.ndarray, pts_img: np.ndarray, rows: np.ndarray, plane: np.ndarray,
                  pitch: float, depth: np.ndarray) -> tuple:

@@ -25,6 +25,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..perception.leaf_bounds import CASING_INSIDE
 from ..priors import prior
 
 # World priors (toolkit/priors.py holds their meaning and source).
@@ -49,7 +50,6 @@ MOUNT_SHARE = 0.5  # off-colour share that marks the end with the rosette
 MOUNT_CONTRAST = 0.3  # ... when the other end's share is lower by at least this
 
 
-CASING_INSIDE = 0.02  # m: a casing strip this far inside a found edge is the leaf's boundary
 HANDLE_CLEARANCE = 0.005  # m: a strip this close to the handle's points is the handle, not a casing
 
 
