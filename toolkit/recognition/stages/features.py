@@ -54,12 +54,22 @@ def rows_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.isin(rows(a), rows(b))
 
 
+def edges_hold(door: Door, handle: HandleCluster, edge_margin: float) -> bool:
+    """Whether the handle cluster's centre lies edge_margin (m) inside the door's edges.
+    The handle stage keeps a cluster whose centre lies outside them when nothing inside
+    passes (perception.handle: the edges can be wrong); the edges are then misplaced across
+    the leaf, and cutting the handle's surroundings at them would leave its ends without
+    points (NaN shares, read as a bare door: a lever's free end)."""
+    return bool(door.between_edges(handle.points.mean(axis=0, keepdims=True), edge_margin)[0])
+
+
 def mount_ends(cloud: PointCloud, door: Door, handle: HandleCluster, cub: Cuboid, edge_margin: float,
                images=None) -> np.ndarray:
     """(2, 2): relief.raised_shares (row 0) and relief.colour_shares (row 1) at the -axis-1
     and +axis-1 ends of the cuboid, of the points around the handle cluster (the cluster's
-    box grown by the relief regions' reach, edge_margin (m) inside the door's edges, the
-    cluster left out); NaN where an end has too few points, and the colour row for a cloud
+    box grown by the relief regions' reach, edge_margin (m) inside the door's edges (inside
+    the outline alone when the edges do not hold the handle: edges_hold), the cluster left
+    out); NaN where an end has too few points, and the colour row for a cloud
     without colours. For an organised cloud (images: PointCloud.organized_images) the box is
     a window of the image."""
     reach = relief.END_OUTSIDE + relief.HALF_WIDTH
@@ -86,7 +96,7 @@ def mount_ends(cloud: PointCloud, door: Door, handle: HandleCluster, cub: Cuboid
         q = p[idx].astype(np.float64)
         if cloud.colors is not None:
             rgb = cloud.colors[idx]
-    inside = door.inside(q, edge_margin)
+    inside = door.inside(q, edge_margin) if edges_hold(door, handle, edge_margin) else door.within_outline(q)
     q = q[inside]
     local, heights, length = cub.to_local(q), door.heights(q), float(cub.extents[0])
     colour = np.full(2, np.nan) if rgb is None else relief.colour_shares(local, heights, rgb[inside], length)
