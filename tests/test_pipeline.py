@@ -387,6 +387,53 @@ def test_end_relief_of_an_organised_scan_is_that_of_its_points():
     assert np.allclose(plain[0], organised[1::-1]) and np.isnan(plain[1]).all()
 
 
+
+def _mounted_grip(mount):
+    """A horizontal grip 12 cm long, 5.5 cm proud, on the synthetic door 1.2 m away, with a
+    metal mounting 8 mm proud where mount(x, y) holds: (cloud, door, handle, cuboid, images)."""
+    from toolkit.perception.handle import HandleExtractor
+    from toolkit.recognition.parameters import handle_frame
+    h, w, z = 480, 640, 1.2
+    xn, yn = _rays(h, w)
+    x, y = xn * z, yn * z
+    leaf = np.abs(x - 0.05) <= 0.4
+    grip = (x >= -0.12) & (x <= 0.0) & (np.abs(y - 0.1) <= 0.01)
+    plate = mount(x, y)
+    depth = np.where(leaf, z - np.where(grip, 0.055, np.where(plate, 0.008, 0.0)), z + 0.02)
+    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
+    col = np.where(plate[..., None], [150, 150, 155], col)
+    cloud = _scan(xn, yn, depth, np.where(grip[..., None], [60, 60, 60], col))
+    images = cloud.organized_images()
+    door = DoorDetector().detect(cloud)
+    handle = HandleExtractor().extract(cloud, door, images)
+    return cloud, door, handle, handle_frame(handle.points, door.normal, np.array([0.0, -1.0, 0.0])), images
+
+
+def test_mounting_at_the_ends_is_read_when_the_door_edges_miss_the_handle():
+    # A pull bar stands on a plate that runs past both its ends, a lever on a rose at one end
+    # (its root, x = 0). With the leaf's left edge found right of the handle (the edges of a
+    # noisy scan can be misplaced; the handle stage keeps such a handle), the ends are still
+    # read where they are, as with the true edges: both ends mounted for the bar, one for the
+    # lever, where cutting at the misplaced edge left them no points (NaN: a bare door).
+    from dataclasses import replace
+    from toolkit.recognition.stages.features import edges_hold
+    margin = DoorPipeline().config.handle.edge_margin
+    kinds = {"pull_plate": lambda x, y: (x >= -0.145) & (x <= 0.025) & (np.abs(y - 0.1) <= 0.03),
+             "lever_rose": lambda x, y: np.hypot(x, y - 0.1) < 0.028}
+    for kind, mount in kinds.items():
+        cloud, door, handle, cub, images = _mounted_grip(mount)
+        assert door.left is not None and cub.rotation[0, 0] > 0  # axis 1 image-right: x = 0 at +end
+        assert edges_hold(door, handle, margin)
+        true = mount_ends(cloud, door, handle, cub, margin, images)
+        moved = replace(door, left=replace(door.left, point=door.left.point + np.array([0.45, 0.0, 0.0])))
+        assert not edges_hold(moved, handle, margin)  # the leaf's left edge now at x = +0.10
+        got = mount_ends(cloud, moved, handle, cub, margin, images)
+        assert np.isfinite(got).all() and np.allclose(got, true)
+        if kind == "pull_plate":
+            assert (got > 0.8).all()  # raised and off the leaf's colour at both ends
+        else:
+            assert (got[:, 1] > 0.5).all() and (got[:, 0] == 0.0).all()  # at the root's end only
+
 def test_alpha_is_enforced():
     assert check_alpha(0.3) == 0.3
     for bad in (0.2, 0.5, 0.1, 0.7):
