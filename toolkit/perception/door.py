@@ -119,6 +119,23 @@ class Door:
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
 
+def bounded_door(door: Door, left: Edge, right: Edge, grid: np.ndarray, outline: str = "convex",
+                 alpha: float = 0.1) -> Door:
+    """The door with the vertical edges left and right (Edge, camera frame), its region the cells
+    of the strided grid (grid (h, w, 3) points of door.stride's grid, camera frame, NaN where
+    invalid) between them on the rows of door.region_mask, its points the edges' fitted points
+    and its outline their hull (outline "convex" or "concave" with ConcaveHull alpha, m)."""
+    leaf = replace(door, left=left, right=right)
+    rows = np.flatnonzero(door.region_mask.any(axis=1))
+    cells = np.isfinite(grid).all(axis=2)
+    cells[:rows[0]] = False
+    cells[rows[-1] + 1:] = False
+    cells[cells] = leaf.between_edges(grid[cells].astype(np.float64))
+    points = np.concatenate([left.support, right.support])
+    hull = concave_hull(points, door.plane, alpha) if outline == "concave" else convex_hull_2d(points, door.plane)
+    return replace(leaf, points=points, outline=hull, region_mask=cells)
+
+
 CASING_SIDE_BAND = 0.04  # m beyond a casing strip either side: the surfaces it stands proud of
 # Half the smallest step a casing makes: the profile's mean over a strip blurs at its sides.
 CASING_STEP_SHARE = 0.5
@@ -283,13 +300,7 @@ class DoorDetector:
             else door.casings[i1][0]
         if left is door.left and right is door.right:
             return door
-        leaf = replace(door, left=left, right=right)
-        rows = np.flatnonzero(door.region_mask.any(axis=1))
-        cells = np.isfinite(grid).all(axis=2)
-        cells[:rows[0]] = cells[rows[-1] + 1:] = False
-        cells[cells] = leaf.between_edges(grid[cells].astype(np.float64))
-        points = np.concatenate([left.support, right.support])
-        return replace(leaf, points=points, outline=self._outline(points, door.plane), region_mask=cells)
+        return bounded_door(door, left, right, grid, self.outline, self.concave_alpha)
 
     def _casings(self, height: np.ndarray, pts_img: np.ndarray, rows: np.ndarray, plane: np.ndarray,
                  pitch: float, depth: np.ndarray) -> tuple:

@@ -98,19 +98,38 @@ def leaf_within_casings(door, centre: np.ndarray, strips: list[tuple[tuple, floa
     return replace(door, left=edges["left"], right=edges["right"])
 
 
+def _leaf_beyond(strips: list[tuple[tuple, float, float]]) -> tuple[float, tuple, tuple] | None:
+    """(sign, nearest, next) when all casing strips (casing_offsets) stand on one side of the
+    handle (sign -1 image-left, +1 image-right) and the two nearest it are at least a leaf's
+    width apart (door.leaf_min_width): the strips' (Edge, Edge) nearest the handle and next."""
+    if len(strips) < 2:
+        return None
+    for sign in (-1.0, 1.0):
+        # Each strip's near and far side as distances from the handle, on this side only.
+        span = sorted((sorted((sign * lo, sign * hi)), k) for k, (_, lo, hi) in enumerate(strips))
+        if span[0][0][0] > 0:
+            if span[1][0][0] - span[0][0][1] >= LEAF_MIN_WIDTH:
+                return sign, strips[span[0][1]][0], strips[span[1][1]][0]
+            return None
+    return None
+
+
 def handle_off_leaf(strips: list[tuple[tuple, float, float]]) -> bool:
     """True when all casing strips (casing_offsets: offsets from the handle centre) stand on
     one side of the handle and the two nearest it are at least a leaf's width apart
     (door.leaf_min_width): the two casings of one leaf, with the handle cluster beyond them
     on the wall. The hinge is then not read from that cluster."""
-    if len(strips) < 2:
-        return False
-    for sign in (-1.0, 1.0):
-        # Each strip's near and far side as distances from the handle, on this side only.
-        span = sorted(sorted((sign * lo, sign * hi)) for _, lo, hi in strips)
-        if span[0][0] > 0:
-            return span[1][0] - span[0][1] >= LEAF_MIN_WIDTH
-    return False
+    return _leaf_beyond(strips) is not None
+
+
+def leaf_beyond(strips: list[tuple[tuple, float, float]]) -> tuple | None:
+    """(left, right) Edge lines of the leaf between the two casings handle_off_leaf finds beyond
+    the handle (the sides of the two strips facing each other), or None when it finds none."""
+    found = _leaf_beyond(strips)
+    if found is None:
+        return None
+    sign, near, far = found
+    return (far[1], near[0]) if sign < 0 else (near[1], far[0])
 
 
 def side_from_edges(door, centre: np.ndarray) -> str | None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..cloud import PointCloud
 from ..perception.config import DoorStageConfig, HandleStageConfig
-from ..perception.door import NoDoorError
+from ..perception.door import NoDoorError, bounded_door
 from ..perception.handle import NoHandleError
 from .config import (DEFAULT_CONFIG, DEFAULT_LIBRARY, NoiseConfig, Offsets, ParametersConfig, PassThroughConfig,
                      PipelineConfig, RangeImageConfig, RecognitionConfig, ResolutionConfig, load_pipeline_config)
@@ -129,10 +129,31 @@ class DoorPipeline:
             except NoDoorError:
                 raise missed from None
             handle = handle_stage.run(cloud, door, images, noise)
+        door, handle = self._onto_leaf(cloud, door, handle, images, noise, door_stage, handle_stage)
         t = _lap(timing, "handle", t)
         f = s["features"].run(cloud, door, handle, images)
         _lap(timing, "features", t)
         return Observation(door, handle, f.cuboid, f.descriptor, f.vector, f.up, cloud, f.mount_ends, noise)
+
+    @staticmethod
+    def _onto_leaf(cloud: PointCloud, door, handle, images, noise, door_stage, handle_stage):
+        """(door, handle): a handle cluster beyond both casings of a leaf (hinge_side.leaf_beyond:
+        the door's region was the wall beside a leaf of its colour) is looked for again on that
+        leaf, the door bounded by its casings (perception.door.bounded_door); the cluster found
+        first stays when the leaf holds none."""
+        if images is None or not door.casings or door.region_mask is None:
+            return door, handle
+        centre = handle.points.mean(axis=0)
+        leaf = hs.leaf_beyond(hs.casing_offsets(door, centre, handle.points))
+        if leaf is None:
+            return door, handle
+        s = door.stride
+        bounded = bounded_door(door, *leaf, images[0][::s, ::s], door_stage.config.outline,
+                               door_stage.config.concave_alpha)
+        try:
+            return bounded, handle_stage.run(cloud, bounded, images, noise)
+        except NoHandleError:
+            return door, handle
 
     def noise_model(self, cloud: PointCloud, images=None):
         """The depth noise sigma(z) of this scan (stages.noise.NoiseStage)."""
