@@ -123,13 +123,14 @@ def bounded_door(door: Door, left: Edge, right: Edge, grid: np.ndarray, outline:
                  alpha: float = 0.1) -> Door:
     """The door with the vertical edges left and right (Edge, camera frame), its region the cells
     of the strided grid (grid (h, w, 3) points of door.stride's grid, camera frame, NaN where
-    invalid) between them on the rows of door.region_mask, its points the edges' fitted points
+    invalid) between them on the rows of door.region_mask (all rows for an empty one), its points the edges' fitted points
     and its outline their hull (outline "convex" or "concave" with ConcaveHull alpha, m)."""
     leaf = replace(door, left=left, right=right)
     rows = np.flatnonzero(door.region_mask.any(axis=1))
     cells = np.isfinite(grid).all(axis=2)
-    cells[:rows[0]] = False
-    cells[rows[-1] + 1:] = False
+    if len(rows):
+        cells[:rows[0]] = False
+        cells[rows[-1] + 1:] = False
     cells[cells] = leaf.between_edges(grid[cells].astype(np.float64))
     points = np.concatenate([left.support, right.support])
     hull = concave_hull(points, door.plane, alpha) if outline == "concave" else convex_hull_2d(points, door.plane)
@@ -271,7 +272,7 @@ class DoorDetector:
 
     def _within_casings(self, door: Door, grid: np.ndarray) -> Door:
         """The door bounded by the casing strips round its leaf where its region runs past them
-        (leaf_bounds.leaf_stretch: a leaf merged with a wall of its colour, or the wall alone):
+        (leaf_bounds.leaf_stretch: a leaf merged with a wall of its colour into one region):
         each edge outside the leaf's stretch (or clipped, or missing) becomes the side of the
         casing facing the leaf; the region becomes the grid cells (grid (h, w, 3) points of the
         strided image, camera frame) between the new edges on the region's rows, the outline and
