@@ -76,7 +76,10 @@ def test_table_output_and_library_info(dataset_and_library, capsys):
     assert main(["recognize", str(scene), "--library", str(lib)]) == 0
     assert "recognize" in capsys.readouterr().out
     assert main(["library", "info", str(lib)]) == 0
-    assert "entries" in capsys.readouterr().out
+    out = capsys.readouterr().out.splitlines()
+    # The library's path (a long temporary one here) and its size stand whole on one line.
+    n_entries = len(np.load(lib, allow_pickle=False)["labels"])
+    assert f"{lib}: {n_entries} entries" in out
 
 
 def test_missing_library_is_one_line(capsys, tmp_path):

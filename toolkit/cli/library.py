@@ -83,7 +83,9 @@ def run(args) -> int:
                           f"{f.get('split')!r} ({100 * lib.calibration['hit_rate']:.1f} % right)")
         return 0
     lib = VFHLibrary.load(args.library)
-    table = Table(title=f"{args.library}: {len(lib)} entries")
+    # A title is wrapped to the table's width, which cuts a long path mid-name; a line is not.
+    console.print(f"{args.library}: {len(lib)} entries", soft_wrap=True)
+    table = Table()
     table.add_column("type")
     table.add_column("entries", justify="right")
     for t, n in lib.summary().items():
