@@ -357,10 +357,12 @@ def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_wi
     rank = mid[hit] - 0.5 * (left[hit] + right[hit])
     best = list(zip(c[hit].tolist(), (c[hit] + k[hit] - 1).tolist(), rank.tolist()))
     best.sort(key=lambda r: -r[2])
-    taken = np.zeros(w, dtype=bool)
+    # A bytearray: hundreds of candidates per profile, and a slice test of a numpy array costs
+    # more than the test itself.
+    taken = bytearray(w)
     out = []
     for c0, c1, h in best:
-        if not taken[c0:c1 + 1].any():
-            taken[c0:c1 + 1] = True
+        if 1 not in taken[c0:c1 + 1]:
+            taken[c0:c1 + 1] = b"\x01" * (c1 + 1 - c0)
             out.append((c0, c1, h))
     return out

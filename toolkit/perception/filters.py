@@ -131,13 +131,17 @@ def pass_through(points: np.ndarray, field: str = "z", limits: tuple[float, floa
     if field not in _FIELDS:
         raise InputError(f"field must be one of x, y, z, got {field!r}")
     lo, hi = float(limits[0]), float(limits[1])
-    value = points[..., _FIELDS[field]]
+    # One contiguous copy of the field: two comparisons on it cost less than on the strided view.
+    value = np.ascontiguousarray(points[..., _FIELDS[field]])
     inside = (value >= lo) & (value <= hi)
-    # The sum of coordinates (metres, far from overflow) is finite iff each is; three strided adds are far cheaper than a
-    # reduction over an axis of length 3.
+    # The sum of coordinates (metres, far from overflow) is finite iff each is; strided adds are far cheaper than a
+    # reduction over an axis of length 3, and adding in place saves a temporary of the image's size.
     with np.errstate(invalid="ignore", over="ignore"):
-        finite = np.isfinite(points[..., 0] + points[..., 1] + points[..., 2])
-    return finite & (~inside if negative else inside)
+        total = points[..., 0] + points[..., 1]
+        total += points[..., 2]
+        finite = np.isfinite(total)
+    finite &= ~inside if negative else inside
+    return finite
 
 
 def _median3(a, b, c):

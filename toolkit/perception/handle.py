@@ -329,21 +329,18 @@ class HandleExtractor:
         # bounding box of each piece large enough to matter.
         # Pieces are sized and kept by their band pixels only (_pieces).
         pieces = _pieces(band, valid)
-        sizes = np.bincount(pieces.ravel())
+        # Sized on the band's own pixels (the only labelled ones), not the whole window.
+        sizes = np.bincount(pieces[r[~low], c[~low]], minlength=1)
         sizes[0] = 0
-        # Renumber the large pieces 1..k (the rest 0) so find_objects lists only those.
         big = np.flatnonzero(sizes >= self.min_cluster_size)
-        lut = np.zeros(len(sizes), np.int32)
-        lut[big] = np.arange(1, len(big) + 1)
-        pieces = lut[pieces]
-        boxes = ndimage.find_objects(pieces)
+        boxes = ndimage.find_objects(pieces, max_label=int(big[-1]) if len(big) else 0)
         clusters = []
-        for lab in range(1, len(big) + 1):
+        for lab in big:
             sl = boxes[lab - 1]
             mask = pieces[sl] == lab
             if np.nanmax(height[sl][mask]) < self.min_peak_height:
                 continue  # no part of it stands out far enough to be a handle
-            clusters += self._split_piece(pts_img, sl, mask, int(sizes[big[lab - 1]]))
+            clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
         above = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
