@@ -89,11 +89,14 @@ class HingeStage:
         idx = np.flatnonzero((x > lo[0]) & (x < hi[0]))
         y = p[idx, 1]
         idx = idx[(y > lo[1]) & (y < hi[1])]
-        q = p[idx].astype(np.float64)
+        q = p[idx].astype(np.float64, copy=False)
         h = door.heights(q)
         keep = (h >= c.min_height) & (h <= c.max_height)
+        # Door.inside's two tests apart, the cheap one first: the box holds the wall and
+        # casings beside the leaf, which the edges drop before the outline's polygon test.
+        keep[keep] = door.between_edges(q[keep], c.edge_margin)
         keep[keep] = h[keep] >= c.noise_floor(q[keep, 2], obs.noise)
-        keep[keep] = door.inside(q[keep], c.edge_margin)
+        keep[keep] = door.within_outline(q[keep])
         idx, q, h = idx[keep], q[keep], h[keep]
         border = None
         if cloud.is_organized:
