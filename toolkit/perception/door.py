@@ -104,7 +104,10 @@ class Door:
     def inside(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) bool: the projection of points (N, 3) lies inside the outline and at least
         `margin` metres inside both vertical edges (those that were found)."""
-        return self.within_outline(points) & self.between_edges(points, margin)
+        # The edges first: a few products, where the outline's polygon test is the costly one.
+        ok = self.between_edges(points, margin)
+        ok[ok] = self.within_outline(np.asarray(points)[ok])
+        return ok
 
     def between_edges(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) bool: points (N, 3) lie at least `margin` metres inside both vertical edges

@@ -64,13 +64,18 @@ def colour_shares(local: np.ndarray, heights: np.ndarray, colors: np.ndarray, le
     end (NaN as in raised_shares). colors: (M, 3) RGB 0-255 of the points. The door's
     colour is the median of the low points beyond HALF_WIDTH + REFERENCE_GAP across the
     handle; without MIN_POINTS of them both shares are NaN."""
-    colors = np.asarray(colors, dtype=np.float64)
+    colors = np.asarray(colors)
     ref = (np.abs(heights) < MAX_HEIGHT) & (np.abs(local[:, 1]) > HALF_WIDTH + REFERENCE_GAP)
     if np.count_nonzero(ref) < MIN_POINTS:
         return np.full(2, np.nan)
-    door = np.median(colors[ref], axis=0)
-    off = np.linalg.norm(colors - door, axis=1) > COLOUR_DISTANCE
-    return _shares(off, _end_masks(local, heights, length))
+    door = np.median(colors[ref].astype(np.float64), axis=0)
+    masks = _end_masks(local, heights, length)
+    # The colour distance only where an end's share reads it: the ends are a few percent of
+    # the points around the handle.
+    at = masks[0] | masks[1]
+    off = np.zeros(len(colors), dtype=bool)
+    off[at] = np.linalg.norm(colors[at].astype(np.float64) - door, axis=1) > COLOUR_DISTANCE
+    return _shares(off, masks)
 
 
 def sorted_ends(shares: np.ndarray) -> np.ndarray:
