@@ -464,3 +464,34 @@ def test_plane_regions_split_a_tilted_leaf_from_its_wall():
     assert np.mean(labels[leaf] == main) > 0.95  # the leaf in one region
     assert np.mean(labels[~leaf] == main) < 0.02  # and the wall not in it
     assert np.mean(labels[~leaf] >= 0) > 0.9  # the wall a region of its own
+
+
+def test_handle_grow8_is_a_3x3_dilation():
+    from scipy import ndimage
+    from toolkit.perception.handle import _grow8
+    rng = np.random.default_rng(3)
+    for shape in [(1, 1), (1, 6), (6, 1), (3, 3), (41, 57)]:
+        mask = rng.random(shape) < 0.1
+        assert np.array_equal(_grow8(mask), ndimage.binary_dilation(mask, np.ones((3, 3), bool))), shape
+
+
+def test_colour_shares_match_the_distance_of_every_point():
+    from toolkit.recognition import relief
+    rng = np.random.default_rng(4)
+    n, length = 4000, 0.14
+    local = np.column_stack([rng.uniform(-0.15, 0.15, n), rng.uniform(-0.06, 0.06, n), np.zeros(n)])
+    heights = rng.uniform(-0.01, 0.04, n)
+    colors = rng.integers(0, 256, (n, 3)).astype(np.uint8)
+    # Plain reference: the colour distance of every point, the door's colour as documented.
+    ref = (np.abs(heights) < relief.MAX_HEIGHT) & (np.abs(local[:, 1]) > relief.HALF_WIDTH + relief.REFERENCE_GAP)
+    door = np.median(colors[ref].astype(np.float64), axis=0)
+    off = np.linalg.norm(colors.astype(np.float64) - door, axis=1) > relief.COLOUR_DISTANCE
+    near = (np.abs(heights) < relief.MAX_HEIGHT) & (np.abs(local[:, 1]) < relief.HALF_WIDTH)
+    expected = []
+    for sign in (-1.0, 1.0):
+        beyond = sign * local[:, 0] - 0.5 * length  # m beyond that end, negative inside
+        m = near & (beyond > -relief.END_INSIDE) & (beyond < relief.END_OUTSIDE)
+        assert m.sum() >= relief.MIN_POINTS
+        expected.append((off & m).sum() / m.sum())
+    assert np.all(np.isfinite(expected))
+    assert np.array_equal(relief.colour_shares(local, heights, colors, length), expected)

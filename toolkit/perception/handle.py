@@ -40,13 +40,14 @@ FALLBACK_DOMINANCE = 8  # outside the edges, the largest candidate outbids a dee
 
 def _grow8(mask: np.ndarray) -> np.ndarray:
     """(H, W) bool: the pixels of mask and their 8 neighbours (a 3 x 3 dilation by shifted
-    copies, ten times faster than ndimage's on a 300 k-pixel window)."""
+    copies, ten times faster than ndimage's on a 300 k-pixel window; the square is a row of
+    three then a column of three, four ORs instead of nine)."""
     h, w = mask.shape
     p = np.pad(mask, 1)
-    out = np.zeros_like(mask)
-    for dr in range(3):
-        for dc in range(3):
-            out |= p[dr:dr + h, dc:dc + w]
+    rows = p[:, :w] | p[:, 1:w + 1]
+    rows |= p[:, 2:]
+    out = rows[:h] | rows[1:h + 1]
+    out |= rows[2:]
     return out
 
 
