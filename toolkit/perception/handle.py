@@ -40,13 +40,14 @@ FALLBACK_DOMINANCE = 8  # outside the edges, the largest candidate outbids a dee
 
 def _grow8(mask: np.ndarray) -> np.ndarray:
     """(H, W) bool: the pixels of mask and their 8 neighbours (a 3 x 3 dilation by shifted
-    copies, ten times faster than ndimage's on a 300 k-pixel window)."""
+    copies, ten times faster than ndimage's on a 300 k-pixel window; the square is a row of
+    three then a column of three, four ORs instead of nine)."""
     h, w = mask.shape
     p = np.pad(mask, 1)
-    out = np.zeros_like(mask)
-    for dr in range(3):
-        for dc in range(3):
-            out |= p[dr:dr + h, dc:dc + w]
+    rows = p[:, :w] | p[:, 1:w + 1]
+    rows |= p[:, 2:]
+    out = rows[:h] | rows[1:h + 1]
+    out |= rows[2:]
     return out
 
 
@@ -329,21 +330,18 @@ class HandleExtractor:
         # bounding box of each piece large enough to matter.
         # Pieces are sized and kept by their band pixels only (_pieces).
         pieces = _pieces(band, valid)
-        sizes = np.bincount(pieces.ravel())
+        # Sized on the band's own pixels (the only labelled ones), not the whole window.
+        sizes = np.bincount(pieces[r[~low], c[~low]], minlength=1)
         sizes[0] = 0
-        # Renumber the large pieces 1..k (the rest 0) so find_objects lists only those.
         big = np.flatnonzero(sizes >= self.min_cluster_size)
-        lut = np.zeros(len(sizes), np.int32)
-        lut[big] = np.arange(1, len(big) + 1)
-        pieces = lut[pieces]
-        boxes = ndimage.find_objects(pieces)
+        boxes = ndimage.find_objects(pieces, max_label=int(big[-1]) if len(big) else 0)
         clusters = []
-        for lab in range(1, len(big) + 1):
+        for lab in big:
             sl = boxes[lab - 1]
             mask = pieces[sl] == lab
             if np.nanmax(height[sl][mask]) < self.min_peak_height:
                 continue  # no part of it stands out far enough to be a handle
-            clusters += self._split_piece(pts_img, sl, mask, int(sizes[big[lab - 1]]))
+            clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
         above = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
