@@ -18,6 +18,9 @@ from ..feature_schema import combined_features
 from ..parameters import handle_frame
 
 IMAGE_MARGIN_PX = 3  # pixels past the relief regions' reach the image window also takes
+# Two lines run along one another when within 45 deg: nearer the other's perpendicular, they cannot
+# both be upright sides of one leaf (its edges and casings are parallel).
+UPRIGHT_COS = 0.7071
 
 
 @dataclass
@@ -35,15 +38,27 @@ class Features:
 
 
 def door_up(door: Door) -> np.ndarray:
-    """World up seen by the camera (3,): the mean of the two edges' directions when found,
-    else the image's up (-y) made parallel to the door plane."""
-    dirs = [e.direction for e in (door.left, door.right) if e is not None and not e.clipped]
-    if not dirs:
-        dirs = [e.direction for e in (door.left, door.right) if e is not None]
+    """World up seen by the camera (3,): the mean of the two edges' directions when found (the
+    edges not clipped when there are some), else the image's up (-y) made parallel to the door
+    plane. Two edges more than 45 deg apart (UPRIGHT_COS) cannot both be the leaf's upright
+    sides: one is a run along something else (the leaf's top or bottom, a shadow's edge), and
+    averaged with the other it would tilt up by half their angle, turning an upright pull bar
+    into a push bar. Only the one more of the casings' sides run along is kept (on a tie, the
+    one nearer the image's up, the fallback's own guess)."""
+    n = door.normal
+    image_up = unit(np.array([0.0, -1.0, 0.0]) - (-n[1]) * n)
+    edges = [e for e in (door.left, door.right) if e is not None]
+    if len(edges) == 2 and abs(float(edges[0].direction @ edges[1].direction)) < UPRIGHT_COS:
+        sides = [side.direction for casing in door.casings for side in casing]
+
+        def support(e) -> tuple[int, float]:
+            along = sum(abs(float(e.direction @ d)) >= UPRIGHT_COS for d in sides)
+            return along, abs(float(e.direction @ image_up))
+        edges = [max(edges, key=support)]
+    dirs = [e.direction for e in edges if not e.clipped] or [e.direction for e in edges]
     if dirs:
         return unit(np.sum(dirs, axis=0))
-    n = door.normal
-    return unit(np.array([0.0, -1.0, 0.0]) - (-n[1]) * n)
+    return image_up
 
 
 def rows_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
