@@ -121,3 +121,19 @@ def test_a_long_horizontal_piece_falls_back_to_a_push_bar():
     stage._recogniser = _Stub(stage.library, np.array([0.0, 0.0, 0.2, 0.8]))
     stage._recogniser.predict = lambda d, f, colour=True: (np.array(["push_bar"]), np.array([0.8]))
     assert stage.run(_Obs(1.0, upright=True)).label == "pull_handle"
+
+
+def test_a_piece_its_size_leaves_one_type_is_that_type_whatever_the_classifier_says():
+    # An upright pull bar longer than any the library holds: the classifier puts its probability
+    # on a lever, the catalogue's bounds leave only a pull handle. The score (and the margin the
+    # score calibration reads) says the size decides, not the classifier's leftover 0.0135.
+    stage = RecognitionStage(config=None, library=[object()])
+    stage._recogniser = _Stub(stage.library, np.array([0.0, 0.9865, 0.0135, 0.0]))
+    c, margin = stage.uncalibrated(_Obs(1.0, upright=True))
+    assert (c.label, c.score, margin) == ("pull_handle", 1.0, 1.0)
+    # Two types left (a long piece across the door: pull or push bar): their leftovers' ratio is
+    # no evidence for either, and the score stays the classifier's.
+    span = 0.5 * (prior("rotatable.max_span") + prior("pull_handle.max_horizontal_length"))
+    stage._recogniser = _Stub(stage.library, np.array([0.96, 0.0396, 0.0001, 0.0003]))
+    c, margin = stage.uncalibrated(_Obs(span, upright=False))
+    assert c.label == "push_bar" and c.score == pytest.approx(0.0003) and margin == pytest.approx(0.0002)

@@ -41,6 +41,21 @@ def possible_types(span: float, sigma: float, horizontal: bool = False,
     return tuple(out)
 
 
+def given(classes: np.ndarray, proba: np.ndarray, allowed: tuple[str, ...]) -> np.ndarray:
+    """(C,) the probabilities gate reads of one handle whose recognised type its size rules out:
+    proba (C,) of `classes` as they are, but when `allowed` leaves one of the classes, that one's
+    given the allowed types: 1 (0 for the others) if it has any. The recogniser learnt its
+    probabilities from the library's sizes, and a piece past them (a pull bar longer than any the
+    library holds) gets most of them on a type its size rules out: what is left on the one type it
+    can be says nothing against it, the size decides. Among several, the leftovers' ratio is the
+    classifier's tails, not evidence for one: they stay low, for the score's calibration to reject."""
+    keep = np.isin(np.asarray(classes).astype(str), list(allowed))
+    p = np.asarray(proba, dtype=np.float64)
+    if keep.sum() != 1 or p[keep][0] <= 0.0:
+        return p
+    return keep.astype(np.float64)
+
+
 def gate(classes: np.ndarray, proba: np.ndarray, allowed: tuple[str, ...]) -> tuple[str | None, float]:
     """(the most probable class of `classes` (C,) among `allowed`, its probability) from one
     handle's probabilities proba (C,); (None, 0.0) when no allowed class has any."""

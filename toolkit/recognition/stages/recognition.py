@@ -15,7 +15,7 @@ from ..library import VFHLibrary
 from ..matcher import UNKNOWN
 from ..recognisers import make_recogniser
 from ..records import Observation
-from ..size_gate import HORIZONTAL_COS, gate, possible_types
+from ..size_gate import HORIZONTAL_COS, gate, given, possible_types
 
 
 @dataclass
@@ -95,6 +95,8 @@ class RecognitionStage:
             proba = getattr(self.recogniser, "predict_proba", None)
             got = proba(obs.descriptor[None], obs.features[None], colour) if proba is not None else None
         if label not in allowed:
+            if got is not None:
+                got = (got[0], given(got[0], got[1][0], allowed)[None])
             other, p = gate(got[0], got[1][0], allowed) if got is not None else (None, 0.0)
             if other is None:
                 return Classification(UNKNOWN, 0.0, f"the handle is {span:.2f} m long, longer than any {label} "
