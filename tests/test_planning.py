@@ -434,6 +434,27 @@ def test_look_pose_faces_the_leaf_from_the_look_distance(htype, side):
     assert look.look_base_pose({"status": "no_door", "door_plane_normal": None}, T_wc, _base_camera_mount()) is None
 
 
+@pytest.mark.parametrize("htype", ["lever", "pull_handle"])
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_look_pose_centred_on_the_handle(htype, side):
+    """toward_middle False: the camera stands in front of the handle itself, at the look
+    distance, facing the door."""
+    gt, view, T_wc = _view(htype, "push", side)
+    cam = _camera_at(look.look_base_pose({**view, "status": "ok"}, T_wc, _base_camera_mount(), toward_middle=False))
+    n = np.asarray(gt["door_plane_normal"])
+    assert np.isclose((cam[:3, 3] - np.asarray(gt["door_plane_point"])) @ n, look.LOOK_DISTANCE, atol=1e-6)
+    lateral = np.cross(UP, n)
+    assert np.isclose(float((cam[:3, 3] - np.asarray(gt["grasp_point"])) @ lateral), 0.0, atol=1e-6)
+
+
+def test_looks_disagree_only_when_both_saw_a_handle_of_another_type():
+    a = {"status": "ok", "type": "pull_handle", "grasp_point": [0.0, 0.0, 1.0]}
+    assert look.types_disagree(a, {**a, "type": "lever"})
+    assert not look.types_disagree(a, dict(a))
+    assert not look.types_disagree(a, {"status": "no_handle", "type": None, "grasp_point": None})
+    assert not look.types_disagree({**a, "status": "unknown_handle"}, {**a, "type": "knob"})
+
+
 def test_merged_looks_take_the_credible_hinge_into_the_closer_frame():
     gt, view1, T1 = _view("knob", "push", "left")
     T2 = look_at(np.array([-0.1, -1.15, 1.3]), gt["grasp_point"])

@@ -169,3 +169,21 @@ def test_a_knob_near_the_latch_edge_is_turned_back_when_its_hand_meets_the_jamb(
     assert r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0, (r.door_max_deg, r.door_final_deg)
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_looks_that_disagree_on_the_handle_are_settled_by_a_look_centred_on_it():
+    """A 0.59 m horizontal bar near the latch edge of a pull door, perception in the loop:
+    the closer look, shifted toward the hinge to see the leaf's middle, cuts the bar at the
+    image border and reads it as a lever; the first look saw a pull handle. A third look
+    centred on the handle sees it whole, agrees with the first, and the door opens."""
+    from generators.config import load_config
+    spec = _spec("s000022")
+    assert spec.handle["type"] == "pull_handle" and spec.handle["params"]["orientation"] == "horizontal"
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
+                  time_limit=40.0)
+    looks = [e["message"] for e in r.events if e["kind"] == "look"]
+    assert any("the looks disagree" in m for m in looks), looks
+    assert r.detected_type == "pull_handle", looks
+    assert r.grasp_error is not None and r.grasp_error < 0.02, r.grasp_error
+    assert r.success, (r.cause, r.message, looks)

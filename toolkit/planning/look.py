@@ -29,6 +29,10 @@ LOOK_DISTANCE = 1.25
 # m along the door from the handle toward the hinge, to the middle of a typical leaf (the
 # handle sits 5-10 cm from the latch edge of a 0.75-1.1 m leaf); a push bar is centred.
 HANDLE_TO_DOOR_MIDDLE = 0.40
+# m the base backs off along its heading when a look made out neither door nor handle: the
+# Kinect's 57 x 43 deg field of view then spans about 0.6 m more across and 0.45 m more
+# up and down at the door (a long pull handle seen from near runs out of the view).
+STEP_BACK = 0.6
 # A leaf's edges are vertical; an edge fit leaning more than this is a wrong fit (good fits
 # lean less than 2 deg, the sensor's noise at 2 m).
 HINGE_TILT_MAX = math.radians(3.0)
@@ -63,12 +67,15 @@ def hinge_credible(record: Mapping[str, Any], up_camera) -> bool:
 
 
 def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base_camera: np.ndarray,
-                   distance: float = LOOK_DISTANCE, on_handle: bool = True) -> tuple[float, float, float] | None:
+                   distance: float = LOOK_DISTANCE, on_handle: bool = True,
+                   toward_middle: bool = True) -> tuple[float, float, float] | None:
     """World base pose (x, y, yaw) from which the camera (mounted at T_base_camera in the
     base) faces the perceived door from `distance` (m) in front of its plane, centred on
     the leaf's middle as far as the record tells it: the handle shifted
     HANDLE_TO_DOOR_MIDDLE toward the hinge, or (no handle found, or on_handle False) the
-    middle of the door's outline. None without a door plane."""
+    middle of the door's outline; with toward_middle False, the handle itself (all of a
+    long pull handle in view, which a view shifted toward the hinge cuts). None without a
+    door plane."""
     if record is None or record.get("door_plane_normal") is None:
         return None
     T = np.asarray(T_world_camera, float)
@@ -82,7 +89,7 @@ def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base
         n = -n  # toward the robot
     if on_handle and usable(record):
         c = T[:3, :3] @ np.asarray(record["grasp_point"], float) + T[:3, 3]
-        if record["type"] != "push_bar" and record.get("hinge_side") in ("left", "right"):
+        if toward_middle and record["type"] != "push_bar" and record.get("hinge_side") in ("left", "right"):
             right = np.cross([0.0, 0.0, 1.0], n)  # the robot's right as it faces the door
             c = c + (HANDLE_TO_DOOR_MIDDLE if record["hinge_side"] == "right" else -HANDLE_TO_DOOR_MIDDLE) * right
     else:
@@ -95,6 +102,12 @@ def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base
     off = np.array([cy * Tbc[0, 3] - sy * Tbc[1, 3], sy * Tbc[0, 3] + cy * Tbc[1, 3]])
     cam_xy = c[:2] + distance * n[:2]
     return float(cam_xy[0] - off[0]), float(cam_xy[1] - off[1]), float(yaw)
+
+
+def types_disagree(first: Mapping[str, Any] | None, second: Mapping[str, Any] | None) -> bool:
+    """Both looks recognised a handle, of different types: one of them saw it wrong (a long
+    handle cut by the closer view's border reads as a lever or a knob)."""
+    return usable(first) and usable(second) and first["type"] != second["type"]
 
 
 def to_frame(record: Mapping[str, Any], T_new_old: np.ndarray) -> dict[str, Any]:

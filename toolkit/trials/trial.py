@@ -289,13 +289,32 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
                  perception: Perception) -> dict[str, Any]:
     """Drive the base (arm stowed) to look.look_base_pose in front of the perceived door,
     scan again (once more, facing the middle of the leaf's outline, when that scan shows no
-    handle), and merge with the first look (look.merge_looks); res.scan becomes the closer
-    scan. Returns the merged record, in the closer scan's camera frame. Without a door
-    plane in the first look, or when the base cannot get there, the first record stays."""
+    handle; or centred on the handle, when it shows a handle of another type than the first
+    look's), and merge with the first look (look.merge_looks); res.scan becomes the closer
+    scan. A first look that made out neither door nor handle is taken again from
+    look.STEP_BACK farther back first. Returns the merged record, in the closer scan's camera
+    frame. Without a door plane in the first look, or when the base cannot get there, the
+    first record stays."""
     robot = ex.robot
     T_w1 = np.asarray(res.scan["T_world_camera"])
     T_base_camera = np.linalg.solve(robot.link_pose("base_link"), T_w1)
     pose = look.look_base_pose(first, T_w1, T_base_camera)
+    if pose is None and not look.usable(first):
+        # Neither door nor handle made out: a view cut by the field of view (a long handle
+        # from near). Back the base off along its heading and look again, wider.
+        x, y, yaw = ex.q_cmd[robot.base_q]
+        back = (x - look.STEP_BACK * math.cos(yaw), y - look.STEP_BACK * math.sin(yaw), yaw)
+        ex.step_name = "look"
+        try:
+            scan0, wider = _look_from(ex, back, res, scene, intr, cfg, rng, scan_id, perception)
+        except ExecutionFailure as e:
+            ex.log("look", f"no wider look: {e}")
+            return first
+        ex.log("look", f"nothing recognised: the base backs off {look.STEP_BACK:.1f} m and looks again: "
+                       f"{wider['status']} {wider.get('type')}")
+        first, T_w1 = wider, np.asarray(scan0["T_world_camera"])
+        res.scan = scan0
+        pose = look.look_base_pose(first, T_w1, T_base_camera)
     if pose is None:
         ex.log("look", "no door plane in the first look: no second look")
         return first
@@ -310,6 +329,16 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
             scan3, third = _look_from(ex, pose, res, scene, intr, cfg, rng, scan_id, perception)
             ex.log("look", f"scan facing the leaf's middle: {third['status']} {third.get('type')}")
             if look.usable(third):
+                scan, second = scan3, third
+        elif look.types_disagree(first, second):
+            # The two looks saw different handles: once more, centred on the handle as the
+            # first look saw it, and the type two looks agree on is taken (the closer look's
+            # when none agree).
+            pose = look.look_base_pose(first, T_w1, T_base_camera, toward_middle=False)
+            scan3, third = _look_from(ex, pose, res, scene, intr, cfg, rng, scan_id, perception)
+            ex.log("look", f"the looks disagree ({first['type']}, {second['type']}); scan centred on the handle: "
+                           f"{third['status']} {third.get('type')}")
+            if look.usable(third) and third["type"] == first["type"]:
                 scan, second = scan3, third
     except ExecutionFailure as e:
         ex.log("look", f"no closer look: {e}")
