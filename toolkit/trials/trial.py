@@ -117,7 +117,8 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
               time_limit: float = 90.0, hold: str = "contact", spec: SceneSpec | None = None,
               dataset_config: DatasetConfig | None = None, second_look: bool = True,
               perturb: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
-              perception: Perception | None = None, policy: Policy | None = None) -> TrialResult:
+              perception: Perception | None = None, policy: Policy | None = None,
+              knob_spring: float | None = None) -> TrialResult:
     """Run one trial on scene `scene_id` of the dataset (or on `spec` when given).
 
     oracle: plan from the ground truth of the scan's camera pose instead of perception.
@@ -128,7 +129,9 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
     `_second_look`); the oracle plans from the start. perturb: applied to the planning
     record (camera optical frame) before planning, e.g. an oracle record given perception
     errors of a known size. perception, policy: plug-ins (toolkit.trials.plugins; None: the
-    pipeline and the HTN planner), recorded by name in the result.
+    pipeline and the HTN planner), recorded by name in the result. knob_spring: a knob's
+    return spring at full travel (N·m; None: the trials' KNOB_SPRING_TORQUE), as when the
+    moment a grip transmits is measured against a spring it cannot beat.
     """
     wall0 = time.perf_counter()
     if perception is None and not oracle:
@@ -147,7 +150,8 @@ def run_trial(dataset_dir: str | Path, scene_id: str, *, oracle: bool = False, s
         pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / 240, numSolverIterations=SOLVER_ITERATIONS,
                                      physicsClientId=client)
         scene = load_scene(model, client)
-        mech = TrialMechanism(scene, spec.door, model.handle.unlatch, spec.handle["type"])
+        mech = TrialMechanism(scene, spec.door, model.handle.unlatch, spec.handle["type"],
+                              **({} if knob_spring is None else {"knob_spring": knob_spring}))
         robot = Robot(client)
         set_contact_materials(robot, scene)
         mast = _mast_sensor(cfg)
