@@ -84,17 +84,21 @@ def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
     assert door.carries == swing.max_carries(math.radians(80.0)) == 4 + swing.CARRY_MARGIN
 
 
-def _push_knob(monkeypatch, lags):
-    """Swing._push_knob on a stand-in hand whose lag (m) at each of the 40 waypoints is
-    lags[i]; returns whether the knob was turned back, and the waypoints moved through."""
+def _push_knob(monkeypatch, lags, pads=None, handle_type="knob"):
+    """Swing._push_held on a stand-in hand whose lag (m) at each of the 40 waypoints is
+    lags[i] (and finger 1's pad force, N, pads[i]); returns whether the knob was turned back,
+    and the waypoints moved through."""
     turned_back, moved = [], []
     monkeypatch.setattr(swing, "arc_path", lambda ctx, p, what, angle, base_weight=None, n=10: list(range(n)))
     it = iter(lags)
     monkeypatch.setattr(swing, "lag", lambda ctx: next(it))
     monkeypatch.setattr(swing.Swing, "_turn_back", staticmethod(lambda ctx: turned_back.append(True)))
     ctrl = SimpleNamespace(move_to=lambda q, **k: moved.append(q), wait=lambda *a: None, q_cmd=None)
-    ctx = SimpleNamespace(ctrl=ctrl, sensors=SimpleNamespace(joint_positions=lambda: None), log=lambda *a, **k: None)
-    swing.Swing()._push_knob(ctx, {"angle": math.radians(10.0)})
+    forces = iter(pads if pads is not None else [15.0] * len(lags))
+    sensors = SimpleNamespace(joint_positions=lambda: None,
+                              finger_forces_any=lambda: {"finger_1": next(forces), "finger_2": 15.0, "thumb": 15.0})
+    ctx = SimpleNamespace(ctrl=ctrl, sensors=sensors, log=lambda *a, **k: None, handle_type=handle_type)
+    swing.Swing()._push_held(ctx, {"angle": math.radians(10.0)})
     return bool(turned_back), len(moved)
 
 
@@ -102,3 +106,20 @@ def test_a_knobs_swing_held_by_the_jamb_stops_and_turns_the_knob_back(monkeypatc
     # A free swing lags 0.1-0.2 mm; the jamb holds the hand from waypoint 20 (5 deg) on.
     assert _push_knob(monkeypatch, [0.0002] * 40) == (False, 40)
     assert _push_knob(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023]) == (True, 21)
+
+
+def test_a_held_push_swing_stops_where_a_pad_is_pressed_hard(monkeypatch):
+    """A digit caught between a bar and the jamb's lining: the pad's force climbs while the
+    stiff arm lags less than a millimetre; the swing stops at the second of three waypoints
+    beyond PAD_GUARD of the pad's limit (about 103 N), a bar is not turned back."""
+    from toolkit.robot import gripper
+    guard = swing.PAD_GUARD * gripper.pad_force_limit()
+    assert 60.0 < guard < 150.0
+    lags = [0.0002] * 40
+    assert _push_knob(monkeypatch, lags, [15.0] * 12 + [guard + 20.0] + [230.0] * 27, "pull_handle") == (False, 14)
+    assert _push_knob(monkeypatch, lags, [15.0] * 40, "pull_handle") == (False, 40)
+    # One waypoint's impulse (a contact being made) does not stop it.
+    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [300.0] + [15.0] * 34, "pull_handle") == (False, 40)
+    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [guard + 1.0] * 35) == (True, 7)
+    # Stick-slip: the force comes and goes.
+    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [guard + 30.0, 20.0, guard + 50.0] + [15.0] * 32) == (True, 8)

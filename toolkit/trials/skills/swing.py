@@ -15,6 +15,7 @@ import numpy as np
 from toolkit.planning import arcs
 from toolkit.planning.base_placement import carried_poses
 from toolkit.planning.hinge_refit import MIN_TURN, refit_hinge, turn_about_vertical
+from toolkit.robot import gripper
 from toolkit.robot.model import FINGER_SITE_ANGLE
 
 from ..failures import ExecutionFailure
@@ -32,6 +33,10 @@ HELD_BACK = 0.04
 # A free swing lags 0.1-0.2 mm; against the jamb's lining the lag runs 0.5, 1.1, 2.3, 6.7 mm
 # over four waypoints while the digit's load rises past the pads' limit.
 KNOB_HELD_BACK = 0.001
+# Share of the pad's force limit (gripper.pad_force_limit) at which a held push swing stops:
+# a grip presses 15-25 N per pad, a digit caught against the lining climbs past the limit
+# within a few hundredths of a second, and the criterion judges 0.2 s held.
+PAD_GUARD = 0.5
 # Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
 # re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
 CARRY_MARGIN = 2
@@ -99,10 +104,10 @@ class Swing(Skill):
     def run(self, ctx: SkillContext, p) -> None:
         if p.get("base_follows"):
             self._pull(ctx, p)
-        elif ctx.handle_type == "knob" and ctx.hold == "contact":
+        elif ctx.hold == "contact" and ctx.step("grasp") is not None:
             # (The constraint ablation's welded hand lags from the first waypoint on: it
             # keeps the plain swing.)
-            self._push_knob(ctx, p)
+            self._push_held(ctx, p)
         else:
             arc_from_here(ctx, p, "swing", p["angle"], seg_time=0.2, base_weight=20.0)
         ctx.ctrl.wait(0.2)
@@ -114,25 +119,38 @@ class Swing(Skill):
             ctx.slips += 1
             ctx.log("slip", "the hand no longer touches the handle at the end of the swing")
 
-    def _push_knob(self, ctx: SkillContext, p) -> None:
-        """A push door swung by its knob, the hand watched for being held back at every
-        waypoint: a knob sits a backset from the latch edge, and the digit the turn brought
-        round to the latch side meets the jamb's lining as the leaf swings in. Held back by
-        more than KNOB_HELD_BACK, the hand stops where it is, the door ajar and its latch
-        clear of the strike, and turns the knob back (untwisting the digit out from between
-        knob and lining, which would drag the door shut as the hand lets go); the palm
-        pushes the door on from there (the plan's release, reposition and push)."""
+    def _push_held(self, ctx: SkillContext, p) -> None:
+        """A push door swung by the handle in the hand, the hand watched at every waypoint
+        for being held back or a digit pressed hard: a handle sits a backset from the latch
+        edge, and the digits on its latch side (the two fingers round a vertical bar, the
+        digit a knob's turn brought round) meet the jamb's lining as the leaf swings in.
+        Held back by more than KNOB_HELD_BACK, or a pad pressed beyond PAD_GUARD of what the
+        finger's drives react at two of the last three waypoints (the tactile pads: a digit
+        caught between handle and lining),
+        the hand stops where it is, the door ajar and its latch clear of the strike; a knob is
+        turned back (untwisting the digit out from between knob and lining, which would drag
+        the door shut as the hand lets go); the palm pushes the door on from there (the
+        plan's release, reposition and push)."""
         ctrl = ctx.ctrl
+        guard = PAD_GUARD * gripper.pad_force_limit()
+        recent: list[bool] = []
         # The plain swing's pace (10 waypoints of 0.2 s), watched four times as often.
         for i, q in enumerate(arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=40)):
             ctrl.move_to(q, min_time=0.05, settle=0.0)
             held = lag(ctx)
-            if held > KNOB_HELD_BACK:
-                ctx.log("swing", f"the hand is held {1000 * held:.0f} mm back at waypoint {i + 1}: the swing "
-                                 f"ends there and the knob is turned back", held_back=held)
+            pressed = max(ctx.sensors.finger_forces_any().values())
+            # Two of the last three waypoints: a contact being made reads as a one-step
+            # impulse, a digit caught in stick-slip as a force that comes and goes.
+            recent = (recent + [pressed > guard])[-3:]
+            if held > KNOB_HELD_BACK or sum(recent) >= 2:
+                knob = ctx.handle_type == "knob"
+                ctx.log("swing", f"the hand is held {1000 * held:.1f} mm back, a pad pressed {pressed:.0f} N, at "
+                                 f"waypoint {i + 1}: the swing ends there"
+                                 + (" and the knob is turned back" if knob else ""), held_back=held, pressed=pressed)
                 ctrl.q_cmd = ctx.sensors.joint_positions()
                 ctrl.wait(0.1)
-                self._turn_back(ctx)
+                if knob:
+                    self._turn_back(ctx)
                 return
         ctrl.wait(0.1)
 
