@@ -187,3 +187,21 @@ def test_looks_that_disagree_on_the_handle_are_settled_by_a_look_centred_on_it()
     assert r.detected_type == "pull_handle", looks
     assert r.grasp_error is not None and r.grasp_error < 0.02, r.grasp_error
     assert r.success, (r.cause, r.message, looks)
+
+
+@pytest.mark.slow
+def test_a_first_look_that_makes_out_nothing_is_taken_again_farther_back():
+    """A 1.07 m pull handle on a pull door, the robot's start too near to see it whole: the
+    first look recognises neither door nor handle; from 0.6 m farther back the robot sees a
+    pull handle where the ground truth has it (the execution is cut short: the look is what
+    is tested)."""
+    from generators.config import load_config
+    spec = _spec("s000001")
+    assert spec.handle["type"] == "pull_handle" and spec.handle["params"]["length"] > 1.0
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
+                  time_limit=6.0)
+    looks = [e["message"] for e in r.events if e["kind"] == "look"]
+    assert looks[0].startswith("scan from the start: no_handle"), looks
+    assert any("backs off" in m and m.endswith("ok pull_handle") for m in looks), looks
+    assert r.detected_type == "pull_handle" and r.grasp_error is not None and r.grasp_error < 0.02, \
+        (r.detected_type, r.grasp_error)

@@ -86,17 +86,26 @@ def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
 
 def _push_knob(monkeypatch, lags, pads=None, handle_type="knob"):
     """Swing._push_held on a stand-in hand whose lag (m) at each of the 40 waypoints is
-    lags[i] (and finger 1's pad force, N, pads[i]); returns whether the knob was turned back,
-    and the waypoints moved through."""
+    lags[i] (and finger 1's pad force, N, pads[i], over its physics steps); returns whether
+    the knob was turned back, and the waypoints moved through."""
     turned_back, moved = [], []
     monkeypatch.setattr(swing, "arc_path", lambda ctx, p, what, angle, base_weight=None, n=10: list(range(n)))
     it = iter(lags)
     monkeypatch.setattr(swing, "lag", lambda ctx: next(it))
     monkeypatch.setattr(swing.Swing, "_turn_back", staticmethod(lambda ctx: turned_back.append(True)))
-    ctrl = SimpleNamespace(move_to=lambda q, **k: moved.append(q), wait=lambda *a: None, q_cmd=None)
-    forces = iter(pads if pads is not None else [15.0] * len(lags))
+    pads = pads if pads is not None else [15.0] * len(lags)
+
+    def move_to(q, **k):
+        # Three physics steps a waypoint, each read by the skill's watch.
+        moved.append(q)
+        for _ in range(3):
+            if ctrl.watch is not None:
+                ctrl.watch()
+
+    ctrl = SimpleNamespace(move_to=move_to, wait=lambda *a: None, q_cmd=None, watch=None)
     sensors = SimpleNamespace(joint_positions=lambda: None,
-                              finger_forces_any=lambda: {"finger_1": next(forces), "finger_2": 15.0, "thumb": 15.0})
+                              finger_forces_any=lambda: {"finger_1": pads[len(moved) - 1], "finger_2": 15.0,
+                                                         "thumb": 15.0})
     ctx = SimpleNamespace(ctrl=ctrl, sensors=sensors, log=lambda *a, **k: None, handle_type=handle_type)
     swing.Swing()._push_held(ctx, {"angle": math.radians(10.0)})
     return bool(turned_back), len(moved)

@@ -70,6 +70,9 @@ class TrajectoryController:
         self.ticks = 0
         self.q_cmd = robot.configuration()
         self.soft = False
+        # Called after every physics step while set: a skill's watch on the robot's own
+        # sensors between its waypoints.
+        self.watch: Callable[[], None] | None = None
         self._idx = robot.ik_q
         self._pb_idx = robot.joint_indices[self._idx].tolist()
         self._vmax = robot.velocity_limits[self._idx] * speed
@@ -95,6 +98,8 @@ class TrajectoryController:
             self.ticks += 1
             self.t = self.ticks / PHYSICS_HZ
             self.step_world()
+            if self.watch is not None:
+                self.watch()
 
     def wait(self, seconds: float) -> None:
         self.command(self.q_cmd, np.zeros(self.robot.dof))

@@ -125,34 +125,44 @@ class Swing(Skill):
         edge, and the digits on its latch side (the two fingers round a vertical bar, the
         digit a knob's turn brought round) meet the jamb's lining as the leaf swings in.
         Held back by more than KNOB_HELD_BACK, or a pad pressed beyond PAD_GUARD of what the
-        finger's drives react at two of the last three waypoints (the tactile pads: a digit
-        caught between handle and lining),
-        the hand stops where it is, the door ajar and its latch clear of the strike; a knob is
+        finger's drives react at two of the last three waypoints (the median of the pads'
+        readings over each; a digit caught between handle and lining), the hand stops where
+        it is, the door ajar and its latch clear of the strike; a knob is
         turned back (untwisting the digit out from between knob and lining, which would drag
         the door shut as the hand lets go); the palm pushes the door on from there (the
         plan's release, reposition and push)."""
         ctrl = ctx.ctrl
         guard = PAD_GUARD * gripper.pad_force_limit()
         recent: list[bool] = []
-        # The plain swing's pace (10 waypoints of 0.2 s), watched four times as often.
-        for i, q in enumerate(arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=40)):
-            ctrl.move_to(q, min_time=0.05, settle=0.0)
-            held = lag(ctx)
-            pressed = max(ctx.sensors.finger_forces_any().values())
-            # Two of the last three waypoints: a contact being made reads as a one-step
-            # impulse, a digit caught in stick-slip as a force that comes and goes.
-            recent = (recent + [pressed > guard])[-3:]
-            if held > KNOB_HELD_BACK or sum(recent) >= 2:
-                knob = ctx.handle_type == "knob"
-                ctx.log("swing", f"the hand is held {1000 * held:.1f} mm back, a pad pressed {pressed:.0f} N, at "
-                                 f"waypoint {i + 1}: the swing ends there"
-                                 + (" and the knob is turned back" if knob else ""), held_back=held, pressed=pressed)
-                ctrl.q_cmd = ctx.sensors.joint_positions()
+        readings: list[float] = []
+        # The pads read at every physics step, a waypoint judged by their median: a contact
+        # being made reads as a one-step impulse, a digit caught in stick-slip as a force
+        # that comes and goes, low at some waypoints' ends.
+        ctrl.watch = lambda: readings.append(max(ctx.sensors.finger_forces_any().values()))
+        try:
+            path = arc_path(ctx, p, "swing", p["angle"], base_weight=20.0, n=40)
+            # The plain swing's pace (10 waypoints of 0.2 s), watched four times as often.
+            for i, q in enumerate(path):
+                readings.clear()
+                ctrl.move_to(q, min_time=0.05, settle=0.0)
+                held = lag(ctx)
+                pressed = float(np.median(readings)) if readings else 0.0
+                recent = (recent + [pressed > guard])[-3:]
+                if held > KNOB_HELD_BACK or sum(recent) >= 2:
+                    break
+            else:
                 ctrl.wait(0.1)
-                if knob:
-                    self._turn_back(ctx)
                 return
+        finally:
+            ctrl.watch = None
+        knob = ctx.handle_type == "knob"
+        ctx.log("swing", f"the hand is held {1000 * held:.1f} mm back, a pad pressed {pressed:.0f} N, at "
+                         f"waypoint {i + 1}: the swing ends there"
+                         + (" and the knob is turned back" if knob else ""), held_back=held, pressed=pressed)
+        ctrl.q_cmd = ctx.sensors.joint_positions()
         ctrl.wait(0.1)
+        if knob:
+            self._turn_back(ctx)
 
     @staticmethod
     def _turn_back(ctx: SkillContext) -> None:
