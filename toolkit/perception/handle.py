@@ -477,8 +477,10 @@ class HandleExtractor:
             return "border"
         # The casing stands proud too, but just outside the leaf's edges; a handle's
         # centre is a few centimetres inside them. Edges can be wrong, so a component
-        # that fails only this test is kept as a fallback.
-        return "inside" if door.inside(centre, self.edge_margin)[0] else "outside"
+        # that fails only this test is kept as a fallback. An edge that stops short of the
+        # casing beyond it (drawn through a knob near the latch edge) bounds nothing: the
+        # casing does (the centre is inside the outline already).
+        return "inside" if door.within_casings(centre[0], self.edge_margin) else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
                 keep=None, regrow=None, runs_out=None) -> tuple[np.ndarray, np.ndarray] | None:
