@@ -731,6 +731,7 @@ def test_handle_outside_wrong_edges_outbids_a_deeper_crumb():
     class Door:  # plane z = 1.5 facing the sensor, every point in the outline, none inside
         normal = np.array([0.0, 0.0, -1.0])
         plane = np.array([0.0, 0.0, -1.0, 1.5])
+        casings = ()  # no casing found: the edges bound the leaf
 
         def heights(self, p):
             return 1.5 - np.asarray(p)[:, 2]

@@ -480,7 +480,9 @@ class HandleExtractor:
         # that fails only this test is kept as a fallback. An edge that stops short of the
         # casing beyond it (drawn through a knob near the latch edge) bounds nothing: the
         # casing does (the centre is inside the outline already).
-        return "inside" if door.within_casings(centre[0], self.edge_margin) else "outside"
+        m = self.edge_margin
+        inside = door.within_casings(centre[0], m) if door.casings else door.inside(centre, m)[0]
+        return "inside" if inside else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
                 keep=None, regrow=None, runs_out=None) -> tuple[np.ndarray, np.ndarray] | None:
