@@ -142,7 +142,9 @@ class HandleExtractor:
     normal_step: pixel offset of the organised normals; normal_k: k of PCA normals.
     min_peak_height: metres; the handle cluster's 95th-percentile height must reach it.
     edge_margin: metres; candidates closer than this to a door edge are dropped (the
-        casing next to the leaf stands 1-2 cm proud too).
+        casing next to the leaf stands 1-2 cm proud too); past an edge that stops short of
+        the casing beyond it, the casing's side facing the leaf is the bound
+        (Door.within_casings).
     max_depth_change: metres, organised normals do not difference across larger jumps.
     noise_k: organised scans: a pixel counts as proud only above noise_k times the scan's
         depth noise σ(z) at its range (the NoiseModel given to extract), and never below
