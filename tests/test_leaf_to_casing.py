@@ -73,12 +73,20 @@ def test_without_casings_the_edge_still_bounds_the_leaf():
 ])
 def test_within_casings(x, inside):
     door = _door(SHORT_EDGE)
-    assert door.within_casings(np.array([x, 0.1, Z]), 0.01) is inside
+    assert door.within_casings(np.array([[x, 0.1, Z]]), 0.01) is inside
+
+
+def test_a_piece_reaching_onto_the_casing_is_the_casing_s():
+    # Its centre lies between the short edge and the casing, its end on the strip.
+    door = _door(SHORT_EDGE)
+    piece = np.array([[x, 0.1, Z] for x in np.linspace(0.43, 0.47, 9)])
+    assert not door.within_casings(piece, 0.01)
+    assert door.within_casings(piece - [0.06, 0.0, 0.0], 0.01)
 
 
 def test_within_casings_ignores_a_strip_the_edge_lies_on():
     # An edge found on a casing strip: what lies beyond it is the casing or the wall.
     door = _door(0.47)
-    assert door.within_casings(np.array([0.40, 0.1, Z]), 0.01)
-    assert not door.within_casings(np.array([0.49, 0.1, Z]), 0.01)
-    assert not door.within_casings(np.array([0.60, 0.1, Z]), 0.01)
+    assert door.within_casings(np.array([[0.40, 0.1, Z]]), 0.01)
+    assert not door.within_casings(np.array([[0.49, 0.1, Z]]), 0.01)
+    assert not door.within_casings(np.array([[0.60, 0.1, Z]]), 0.01)

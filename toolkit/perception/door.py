@@ -116,25 +116,27 @@ class Door:
                 ok &= sign * ((points - edge.point) @ self.across(edge)) > margin
         return ok
 
-    def within_casings(self, point: np.ndarray, margin: float = 0.0) -> bool:
-        """Whether point (3,) lies at least margin metres inside each found vertical edge (as
-        between_edges), or, outside one, at least margin metres on the leaf's side of the casing
-        strip beyond that edge with no strip in between: the leaf runs on to its casing there,
-        and the edge, drawn where the leaf's row runs stop short of it (a handle or the depth
-        noise cutting them), is no boundary of the leaf."""
-        point = np.asarray(point, dtype=np.float64)
+    def within_casings(self, points: np.ndarray, margin: float = 0.0) -> bool:
+        """Whether a piece (points (N, 3)) has its centre at least margin metres inside each
+        found vertical edge (as between_edges), or, outside one, lies whole at least margin
+        metres on the leaf's side of the casing strip beyond that edge with no strip in between:
+        the leaf runs on to its casing there, and the edge, drawn where the leaf's row runs stop
+        short of it (a handle or the depth noise cutting them), is no boundary of the leaf. A
+        piece reaching onto the casing strip is the casing's."""
+        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        centre = points.mean(axis=0)
         for edge, sign in ((self.left, 1.0), (self.right, -1.0)):
             if edge is None or edge.clipped:
                 continue
             a = sign * self.across(edge)  # toward the leaf's inside
-            at = float((point - edge.point) @ a)
-            if at > margin:
+            if float((centre - edge.point) @ a) > margin:
                 continue
-            # Offsets toward the leaf's inside of each strip's two sides at the point's height.
-            sides = [sorted(float((e.point_at_height_of(point) - edge.point) @ a) for e in strip)
+            near = float(np.min((points - edge.point) @ a))  # the piece's end toward the casing
+            # Offsets toward the leaf's inside of each strip's two sides at the piece's height.
+            sides = [sorted(float((e.point_at_height_of(centre) - edge.point) @ a) for e in strip)
                      for strip in self.casings]
-            behind = [hi for lo, hi in sides if hi < at]
-            if not behind or at - max(behind) < margin or any(lo < 0 and hi > at for lo, hi in sides):
+            behind = [hi for lo, hi in sides if hi < near]
+            if not behind or near - max(behind) < margin or any(lo < 0 and hi > near for lo, hi in sides):
                 return False
         return True
 

@@ -483,7 +483,7 @@ class HandleExtractor:
         # casing beyond it (drawn through a knob near the latch edge) bounds nothing: the
         # casing does (the centre is inside the outline already).
         m = self.edge_margin
-        inside = door.within_casings(centre[0], m) if door.casings else door.inside(centre, m)[0]
+        inside = door.within_casings(p, m) if door.casings else door.inside(centre, m)[0]
         return "inside" if inside else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
