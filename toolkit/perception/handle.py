@@ -143,7 +143,9 @@ class HandleExtractor:
     normal_step: pixel offset of the organised normals; normal_k: k of PCA normals.
     min_peak_height: metres; the handle cluster's 95th-percentile height must reach it.
     edge_margin: metres; candidates closer than this to a door edge are dropped (the
-        casing next to the leaf stands 1-2 cm proud too).
+        casing next to the leaf stands 1-2 cm proud too); past an edge that stops short of
+        the casing beyond it, the casing's side facing the leaf is the bound
+        (Door.within_casings).
     max_depth_change: metres, organised normals do not difference across larger jumps.
     noise_k: organised scans: a pixel counts as proud only above noise_k times the scan's
         depth noise σ(z) at its range (the NoiseModel given to extract), and never below
@@ -475,8 +477,12 @@ class HandleExtractor:
             return "border"
         # The casing stands proud too, but just outside the leaf's edges; a handle's
         # centre is a few centimetres inside them. Edges can be wrong, so a component
-        # that fails only this test is kept as a fallback.
-        return "inside" if door.inside(centre, self.edge_margin)[0] else "outside"
+        # that fails only this test is kept as a fallback. An edge that stops short of the
+        # casing beyond it (drawn through a knob near the latch edge) bounds nothing: the
+        # casing does (the centre is inside the outline already).
+        m = self.edge_margin
+        inside = door.within_casings(p, m) if door.casings else door.inside(centre, m)[0]
+        return "inside" if inside else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
                 keep=None, regrow=None, runs_out=None) -> tuple[np.ndarray, np.ndarray] | None:
