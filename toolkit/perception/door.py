@@ -326,13 +326,18 @@ class DoorDetector:
         if pick is None:
             return door
         (lo, i0), (hi, i1) = pick
-        found_edges = {-1: door.left, -2: door.right}
-        # An edge found inside its half of the leaf's stretch is the leaf's own boundary: it stays.
         mid = 0.5 * (lo + hi)
-        left = found_edges[i0] if i0 < 0 else door.left if found[0] and lo - CASING_INSIDE <= run[0] <= mid \
-            else door.casings[i0][1]
-        right = found_edges[i1] if i1 < 0 else door.right if found[1] and mid <= run[1] <= hi + CASING_INSIDE \
-            else door.casings[i1][0]
+
+        def side(i: int, edge: Edge | None, keep: bool, facing: int) -> Edge:
+            """The stretch's end: a found edge (i -1 left, -2 right), else strip i's side facing
+            the leaf, unless the edge found lies inside its half of the stretch (keep): that edge
+            is the leaf's own boundary and stays."""
+            if i < 0:
+                return (door.left, door.right)[-1 - i]
+            return edge if keep else door.casings[i][facing]
+
+        left = side(i0, door.left, found[0] and lo - CASING_INSIDE <= run[0] <= mid, 1)
+        right = side(i1, door.right, found[1] and mid <= run[1] <= hi + CASING_INSIDE, 0)
         if left is door.left and right is door.right:
             return door
         return bounded_door(door, left, right, grid, self.outline, self.concave_alpha)
