@@ -118,3 +118,18 @@ def test_a_strip_along_the_border_where_the_leaf_runs_out_is_not_the_handle():
     rows, cols = np.divmod(handle.pixels, W)
     assert rows.min() >= 118 and rows.max() <= 141 and cols.min() >= 148 and cols.max() <= 171
     assert np.median(handle.heights) == pytest.approx(BAR_PROUD, abs=0.005)
+
+
+@pytest.mark.parametrize("side", [0, 1, 2, 3])
+def test_border_coordinates_map_back_to_the_same_pixels(side):
+    from toolkit.perception.handle import _along_border, _from_border
+
+    shape = (7, 11)
+    rr, cc = (a.ravel() for a in np.indices(shape))
+    along, inward = _along_border(rr, cc, shape, side)
+    # Pixels on the side itself are 0 in; along runs the side's length.
+    n_along = shape[1] if side < 2 else shape[0]
+    assert inward.min() == 0 and along.min() == 0 and along.max() == n_along - 1
+    r2, c2 = _from_border(along, inward, shape, side)
+    np.testing.assert_array_equal(r2, rr)
+    np.testing.assert_array_equal(c2, cc)

@@ -109,6 +109,19 @@ def _along_border(rr, cc, shape, side: int) -> tuple[np.ndarray, np.ndarray]:
     return rr, w - 1 - cc
 
 
+def _from_border(along, inward, shape, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the pixels at (along, inward) of one side of an (H, W) image: the
+    inverse of _along_border."""
+    h, w = shape
+    if side == 0:
+        return inward, along
+    if side == 1:
+        return h - 1 - inward, along
+    if side == 2:
+        return along, inward
+    return along, w - 1 - inward
+
+
 BORDER_BAND = 3  # px in from the image's side in which a piece's contact and the leaf beside it are read
 CONTACT_GAP = 2  # px either side of the contact left out of the leaf beside it (the bar's mixed edge pixels)
 
@@ -293,8 +306,7 @@ class HandleExtractor:
                 if hi - lo < max(1, width // 2):
                     return False  # the image ends beside the piece: no leaf on that side
                 a, d = np.meshgrid(np.arange(lo, hi), np.arange(BORDER_BAND), indexing="ij")
-                r, c = {0: (d, a), 1: (shape[0] - 1 - d, a), 2: (a, d), 3: (a, shape[1] - 1 - d)}[side]
-                r, c = r.ravel(), c.ravel()
+                r, c = _from_border(a.ravel(), d.ravel(), shape, side)
                 ok = valid[r, c]
                 z = pts_img[r, c, 2]
                 with np.errstate(invalid="ignore"):
