@@ -93,6 +93,11 @@ _prior("pull_handle.max_length", 1.3, "m",
        "for vertical fixing run to 1.2 m)",
        "no published figure found; survey of catalogue pull-handle ranges (stainless steel pull bars are "
        "sold in lengths to 1.2 m for vertical fixing; generators/handles/catalogue.md)")
+_prior("pull_handle.min_standoff", 0.05, "m",
+       "a pull handle's grip stands at least this far proud of its door, room for the fingers behind it "
+       "(more than a casing stands proud of the leaf: architraves are 12-25 mm thick)",
+       "no published figure (EN 1906 and DIN 18255 set tests, not projections); survey of catalogue "
+       "pull-handle ranges: bars and D pulls project 5-10 cm from the door's face")
 _prior("pull_handle.max_horizontal_length", 0.60, "m",
        "a horizontal pull bar is at most this long (longer pulls, to 1.2 m, run up the leaf): between the "
        "latch edge's inset and the hinge of the narrowest leaves (0.75 m) a hand needs room at each end",

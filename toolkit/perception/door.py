@@ -21,6 +21,7 @@ and the k-d-tree region growing, and the edges are taken per 2 cm band of plane 
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -34,7 +35,7 @@ from ..sensors import NoiseModel
 from .config import DoorStageConfig, with_overrides
 from .door_edges import (BOUNDARY_ROWS, band_extremes, boundary_ends, boundary_window, casing_ridges,
                          column_line, column_profile, edge_threshold, fit_edge_line, longest_runs, pixel_pitch,
-                         plane_heights_rows, run_threshold, solid_ends)
+                         plane_heights_rows, proud_stretch, run_threshold, solid_ends)
 from .filters import grid_colours, row_median_filter, voxel_grid
 from .leaf_bounds import CASING_INSIDE, leaf_stretch
 from .morphology import dilate4, fill_holes, row_binary_closing
@@ -132,14 +133,21 @@ class Door:
             if edge is None or edge.clipped:
                 continue
             a = sign * self.across(edge)  # toward the leaf's inside
-            if float((centre - edge.point) @ a) > margin:
+            off = float((centre - edge.point) @ a)
+            if off > margin:
                 continue
-            near = float(np.min((points - edge.point) @ a))  # the piece's end toward the casing
             # Offsets toward the leaf's inside of each strip's two sides at the piece's height.
-            sides = [sorted(float((e.point_at_height_of(centre) - edge.point) @ a) for e in strip)
-                     for strip in self.casings]
-            behind = [hi for lo, hi in sides if hi < near]
-            if not behind or near - max(behind) < margin or any(lo < 0 and hi > near for lo, hi in sides):
+            sides = [sorted(((float((e.point_at_height_of(centre) - edge.point) @ a), e) for e in strip),
+                            key=lambda o: o[0]) for strip in self.casings]
+            behind = [hi for lo, hi in sides if hi[0] < off]
+            if not behind:
+                return False
+            hi, side = max(behind, key=lambda o: o[0])
+            # Each point against the strip's side at its own height: an edge fitted askew (a few
+            # rows' run ends) would tilt a long piece's offsets from it past the casing.
+            clear = float(np.min([(q - side.point_at_height_of(q)) @ a for q in points]))
+            near = hi + clear  # the piece's end toward the casing
+            if clear < margin or any(lo[0] < 0 and h[0] > near for lo, h in sides):
                 return False
         return True
 
@@ -174,6 +182,7 @@ def bounded_door(door: Door, left: Edge, right: Edge, grid: np.ndarray, outline:
 CASING_SIDE_BAND = 0.04  # m beyond a casing strip either side: the surfaces it stands proud of
 # Half the smallest step a casing makes: the profile's mean over a strip blurs at its sides.
 CASING_STEP_SHARE = 0.5
+FLUSH_ROWS = 3  # sampled rows of flush leaf beyond each end of a proud stretch: a bar's end, not noise
 PLANE_NOISE_K = 2.0  # depth-only scans: a cell is on a plane within this many sigma of noise
 
 
@@ -347,15 +356,55 @@ class DoorDetector:
         z = float(np.median(known)) if len(known) else np.nan
         if not (np.isfinite(pitch) and np.isfinite(z) and pitch > 0 and z > 0):
             return ()
-        ridges = casing_ridges(column_profile(height), 1.0 / (pitch * z), prior("door.casing_min_width"),
-                               prior("door.casing_max_width"), CASING_SIDE_BAND,
-                               CASING_STEP_SHARE * prior("door.casing_min_step"))
+        threshold = CASING_STEP_SHARE * prior("door.casing_min_step")
+        px_per_m = 1.0 / (pitch * z)
+        ridges = casing_ridges(column_profile(height), px_per_m, prior("door.casing_min_width"),
+                               prior("door.casing_max_width"), CASING_SIDE_BAND, threshold)
+        side = max(2, int(round(CASING_SIDE_BAND * px_per_m)))
         out = []
         for c0, c1, _ in ridges:
+            if self._pull_bar(height, pts_img, rows, plane, (c0, c1), side, threshold):
+                continue
             pair = [column_line(pts_img[rows, c].astype(np.float64), plane) for c in (c0, c1)]
             if pair[0] is not None and pair[1] is not None:
                 out.append(tuple(Edge(*line) for line in pair))
         return tuple(out)
+
+    @staticmethod
+    def _pull_bar(height: np.ndarray, pts_img: np.ndarray, rows: np.ndarray, plane: np.ndarray,
+                  cols: tuple[int, int], side: int, threshold: float) -> bool:
+        """Whether the strip of columns cols (first, last) of the leaf's heights (R, W) (m above
+        the plane at rows (R,) of pts_img (H, W, 3)) is an upright pull bar, not a casing: it
+        stands proud (door_edges.proud_stretch, by threshold m over the mean of the side
+        pixels beyond either side) over a stretch shorter than any pull handle
+        (pull_handle.max_length), there as far as a pull handle's grip stands out
+        (pull_handle.min_standoff, more than a casing), with the leaf flush beyond both its
+        ends, where a casing runs the leaf's full height. The median over rows that found the strip brings out a bar
+        covering over half of the leaf's rows in view as well as a casing."""
+        c0, c1 = cols
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # rows without data: NaN
+            mid = np.nanmean(height[:, c0:c1 + 1], axis=1)
+            beside = np.fmax(np.nanmean(height[:, max(0, c0 - side):c0], axis=1),
+                             np.nanmean(height[:, c1 + 1:c1 + 1 + side], axis=1))
+        step = mid - beside
+        stretch = proud_stretch(step, threshold)
+        if stretch is None:
+            return False
+        i, j = stretch
+        inside = step[i:j + 1]
+        # The strip's mean over its width blurs a bar's grip at its sides as a casing's.
+        if not np.nanmedian(inside) > CASING_STEP_SHARE * prior("pull_handle.min_standoff"):
+            return False
+        for beyond in (step[:i], step[j + 1:]):
+            known = beyond[np.isfinite(beyond)]
+            if len(known) < FLUSH_ROWS or np.median(known) > threshold:
+                return False
+        line = column_line(pts_img[rows[i:j + 1], (c0 + c1) // 2].astype(np.float64), plane)
+        if line is None:
+            return False
+        along = line[2] @ line[1]
+        return float(along.max() - along.min()) < prior("pull_handle.max_length")
 
     @staticmethod
     def _door_label(labels, valid=None, min_share: float = 0.15, points=None) -> int:

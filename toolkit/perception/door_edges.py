@@ -366,3 +366,25 @@ def casing_ridges(profile: np.ndarray, px_per_m: float, min_width: float, max_wi
             taken[c0:c1 + 1] = b"\x01" * (c1 + 1 - c0)
             out.append((c0, c1, h))
     return out
+
+
+def proud_stretch(step: np.ndarray, threshold: float) -> tuple[int, int] | None:
+    """The rows (first, last) of the stretch where a strip stands proudest, from its step
+    over its sides per row (R,) (m, NaN unknown): the run of rows maximising the sum of
+    step - threshold (unknown rows count zero), so rows of noise below the threshold inside a
+    proud stretch do not cut it while a long flush stretch ends it. None when no row exceeds
+    the threshold."""
+    gain = np.nan_to_num(np.asarray(step, dtype=np.float64) - threshold, nan=0.0)
+    if not (gain > 0).any():
+        return None
+    # Kadane's maximum subarray: the best run ending at each row, and the best of them.
+    best, run, first = -np.inf, 0.0, 0
+    out = (0, 0)
+    for i, g in enumerate(gain.tolist()):
+        if run <= 0:
+            run, first = g, i
+        else:
+            run += g
+        if run > best:
+            best, out = run, (first, i)
+    return out
