@@ -30,6 +30,7 @@ from ..priors import prior
 # World priors (toolkit/priors.py holds their meaning and source).
 LATCH_EDGE_MAX = prior("door.latch_edge_max")
 LEAF_MIN_WIDTH = prior("door.leaf_min_width")
+LEAF_MAX_WIDTH = prior("door.leaf_max_width")
 LATCH_HOUSING_MIN = prior("push_bar.latch_housing_min")
 MAX_HOUSING = prior("push_bar.max_housing")
 BAND_HALF_WIDTH = prior("push_bar.band_half_width")
@@ -134,11 +135,14 @@ def leaf_beyond(strips: list[tuple[tuple, float, float]]) -> tuple | None:
 def side_from_edges(door, centre: np.ndarray) -> str | None:
     """The hinge is the vertical edge away from the handle centre (3,). With one edge found,
     its distance tells which one it is. Edges clipped by the image border (the leaf goes on
-    out of view) are not edges; with none in view, None: the data cannot decide."""
+    out of view) are not edges, nor are edges farther from the handle than any leaf is wide
+    (door.leaf_max_width); with none in view, None: the data cannot decide."""
     dist = {}
     for name, e in (("left", door.left), ("right", door.right)):
         if e is not None and not e.clipped:
-            dist[name] = abs((centre - e.point) @ door.across(e))
+            d = abs((centre - e.point) @ door.across(e))
+            if d <= LEAF_MAX_WIDTH:  # farther, the edge bounds no leaf that holds the handle
+                dist[name] = d
     other = {"left": "right", "right": "left"}
     if len(dist) == 2:
         return "left" if dist["left"] >= dist["right"] else "right"
@@ -149,6 +153,20 @@ def side_from_edges(door, centre: np.ndarray) -> str | None:
 
 
 OFF_LEAF = "the handle cluster lies beyond the leaf's casings, on the wall"
+NO_LEAF_EDGE = ("no door edge in view bounds the handle's leaf: the edges run across it (its top or bottom, "
+                "a shadow) or lie farther from the handle than a leaf is wide")
+
+
+def upright_edges(door, up: np.ndarray, min_cos: float):
+    """The door (perception.door.Door) without the vertical edges found whose direction lies
+    farther from up (3,) than min_cos (|cos| of the angle) allows: a line along the leaf's top
+    or bottom, or along a shadow, tells no hinge side, and read as one it gives a side by
+    chance. The same door when every edge found is upright."""
+    drop = {name: e is not None and abs(float(e.direction @ up)) < min_cos
+            for name, e in (("left", door.left), ("right", door.right))}
+    if not any(drop.values()):
+        return door
+    return replace(door, **{name: None for name, d in drop.items() if d})
 
 
 def missing_hinge(door, side: str | None, edge, reason: str | None = None) -> list[str]:

@@ -11,6 +11,7 @@ from ...perception.door import Edge
 from ...perception.handle import HandleExtractor
 from .. import hinge_side as hs
 from ..records import Observation
+from .features import UPRIGHT_COS
 
 BORDER_PX = 3  # points this close to the image's border may belong to a housing out of view
 
@@ -49,7 +50,9 @@ class HingeStage:
         strips = hs.casing_offsets(obs.door, cub.center, obs.handle.points)
         if hs.handle_off_leaf(strips):
             return Hinge(None, None, hs.OFF_LEAF)
-        door = hs.leaf_within_casings(obs.door, cub.center, strips)
+        found = obs.door
+        # Only upright edges are the leaf's sides (as features.door_up tells them apart).
+        door = hs.leaf_within_casings(hs.upright_edges(obs.door, obs.up, UPRIGHT_COS), cub.center, strips)
         if door is not obs.door:
             obs = replace(obs, door=door)
         side = None
@@ -73,7 +76,9 @@ class HingeStage:
             side = hs.side_from_edges(door, cub.center)
         edge = {"left": door.left, "right": door.right}.get(side)
         # A clipped edge is where the data ends, not the door's: it gives no hinge axis.
-        return Hinge(side, None if edge is None or edge.clipped else edge)
+        seen = any(e is not None and not e.clipped for e in (found.left, found.right))
+        return Hinge(side, None if edge is None or edge.clipped else edge,
+                     hs.NO_LEAF_EDGE if side is None and seen else None)
 
     def proud_near(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The points of obs.cloud within BAND_REACH of the handle cluster's box (camera x, y)
