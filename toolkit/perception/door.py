@@ -12,7 +12,9 @@ Steps, all in the camera optical frame (x right, y down, z forward, metres):
    pointing up in the image (-y). The hinge axis is the edge away from the handle;
 6. casings (organised scans): strips standing proud on both sides in the median height profile
    of the leaf's rows (door_edges.casing_ridges), the lines along their two sides; where the
-   leaf merges with a wall of its colour they mark its edges (recognition.hinge_side).
+   leaf merges with a wall of its colour they mark its edges (recognition.hinge_side). An
+   upright pull bar over more than half the rows in view makes such a strip too; one proud
+   over less than a pull handle's length with the leaf flush beyond its ends is left out.
 A depth-only organised scan (no colours) takes plane regions instead of colour regions in
 step 1 (`plane_regions`: connected pieces of RANSAC planes, the on-plane test widened with
 the sensor's depth noise); the rest is the same. Unorganised clouds are normally projected

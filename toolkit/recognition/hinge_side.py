@@ -3,7 +3,8 @@ and its handle. All coordinates are in the camera optical frame (x right, y down
 forward), metres.
 
 - `side_from_edges`: the hinge is the vertical edge away from the handle (None without an
-  edge in view; `missing_hinge` gives the reasons the recognition reports).
+  edge in view within a leaf's width of the handle; `missing_hinge` gives the reasons the
+  recognition reports); `upright_edges` leaves out edges that run across the leaf.
 - `lever_hinge_from_mounting`: a lever points toward its hinge; its rosette or back plate,
   seen in colour at one end of the grip only, is at the latch.
 - `lever_hinge`: the same read from the neck (the low-standing end, on the rosette).
