@@ -503,7 +503,7 @@ def tiny_library(tiny_dataset):
     return build_library(tiny_dataset, split=None)
 
 
-def test_library_save_load_round_trip(tiny_library, tmp_path):
+def test_library_save_load_round_trip(tiny_library, tiny_dataset, tmp_path):
     path = tiny_library.save(tmp_path / "lib.npz")
     back = VFHLibrary.load(path)
     for k in ("descriptors", "features", "labels", "scan_ids", "length_ratio"):
@@ -514,6 +514,15 @@ def test_library_save_load_round_trip(tiny_library, tmp_path):
     knob = tiny_library.labels == "knob"
     assert knob.any() and np.isnan(tiny_library.widest_offset[~knob]).all()
     assert np.nanmax(np.abs(tiny_library.widest_offset[knob])) < 0.02
+    # ... and one pixel's footprint at the knob's centre: its camera z over the focal length.
+    np.testing.assert_array_equal(back.widest_footprint, tiny_library.widest_footprint)
+    assert np.isnan(tiny_library.widest_footprint[~knob]).all()
+    from toolkit.io.mcap_scan import read_scan
+    for i in np.flatnonzero(knob):
+        scene, view = tiny_library.scan_ids[i].rsplit("_v", 1)
+        scan = read_scan(tiny_dataset / "scenes" / f"{scene}.mcap", int(view))
+        assert tiny_library.widest_footprint[i] == pytest.approx(
+            scan.ground_truth["grasp_point"][2] / scan.K[0, 0], rel=0.02)
     assert back.provenance == tiny_library.provenance
     assert back.summary() == tiny_library.summary()
     # A library written before the offsets existed loads with NaN offsets.
@@ -521,9 +530,9 @@ def test_library_save_load_round_trip(tiny_library, tmp_path):
     old = tmp_path / "old.npz"
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
         for item in src.namelist():
-            if item != "widest_offset.npy":
+            if item not in ("widest_offset.npy", "widest_footprint.npy"):
                 dst.writestr(item, src.read(item))
-    assert np.isnan(VFHLibrary.load(old).widest_offset).all()
+    assert np.isnan(VFHLibrary.load(old).widest_offset).all() and np.isnan(VFHLibrary.load(old).widest_footprint).all()
     # Arrays of mismatched lengths: one clear error naming the file.
     from toolkit.errors import InputError
     with np.load(path) as z:

@@ -34,23 +34,25 @@ def knob_revolution(door: Door, handle: HandleCluster):
     return origin + centre[0] * u + centre[1] * v, widest_height(radii, slice_heights)
 
 
-def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.ndarray | None = None) -> None:
+def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.ndarray | None = None,
+                 widest_footprints: np.ndarray | None = None, pixel_pitch: float = float("nan")) -> None:
     """Move a knob's centre (rotation centre = grasp point of params, a HandleParameters,
     in place) across the door onto the axis of revolution fitted to its points; the
     template's in-plane position leans toward the side the sensor sees. Its height above the
     door is the template's, averaged with the widest slice's height less the templates'
     median widest_offset when they have one and the two agree within KNOB_WIDEST_AGREEMENT
     (two estimates with independent errors: the template's follows the library's knob
-    shapes, the slice's the knob's own). Left as it is when the fit fails or lands more than
-    KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
+    shapes, the slice's the knob's own). Each offset is scaled by one pixel's footprint at the
+    knob (its depth times pixel_pitch, rad) over the footprint it was measured at
+    (widest_footprints, m; NaN or None: unscaled). Left as it is when
+    the fit fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
     fit = knob_revolution(door, handle)
     if fit is None:
         return
     axis_point, widest = fit
     gp = params.grasp_point
     height = float(gp @ door.normal + door.plane[3])
-    offsets = np.asarray([] if widest_offsets is None else widest_offsets, dtype=np.float64)
-    offsets = offsets[np.isfinite(offsets)]
+    offsets = scaled_offsets(widest_offsets, widest_footprints, float(gp[2]) * pixel_pitch)
     if len(offsets):
         other = widest - float(np.median(offsets))
         if abs(other - height) < KNOB_WIDEST_AGREEMENT:
@@ -60,6 +62,19 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
         return
     params.grasp_point = moved
     params.rotation_center = moved.copy()
+
+
+def scaled_offsets(offsets: np.ndarray | None, footprints: np.ndarray | None, footprint: float) -> np.ndarray:
+    """The finite widest-slice offsets (m), each scaled by footprint / the footprint it was
+    measured at (m per pixel at the knob) where both are known. The slice's lean grows with
+    the spacing of the points on the knob (the silhouette's last pixels are lost): the
+    library's offsets, measured at 1-2 m, overstate it at a wrist camera's 0.2-0.6 m."""
+    off = np.asarray([] if offsets is None else offsets, dtype=np.float64)
+    fp = np.full(len(off), np.nan) if footprints is None else np.asarray(footprints, dtype=np.float64)
+    known = np.isfinite(fp) & (fp > 0) & np.isfinite(footprint) & (footprint > 0)
+    scale = np.where(known, footprint / np.where(known, fp, 1.0), 1.0)
+    off = off * scale
+    return off[np.isfinite(off)]
 
 
 def knob_widest_offset(door: Door, handle: HandleCluster, centre: np.ndarray) -> float:

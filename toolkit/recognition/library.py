@@ -5,7 +5,8 @@ size block, cuboid extents, standoff from the door, uprightness, the mounting's 
 the two ends; named blocks of toolkit.recognition.feature_schema.FEATURE_SCHEMA), its handle type, the
 ground truth carried by the template rule (rotation centre and grasp point in template
 coordinates of the entry's own cuboid, length / extent 1, grip radius; for knobs, how far
-the widest slice of the revolution fit stands above the true centre) and its scan id.
+the widest slice of the revolution fit stands above the true centre, and the footprint of
+one pixel at the centre's depth in that scan) and its scan id.
 Provenance (dataset, split, config, date) is kept as a JSON string, and so is the optional score
 calibration (recognition.calibration.ScoreCalibrator.to_dict; absent: the recogniser's own score).
 """
@@ -40,11 +41,11 @@ _PROVENANCE = {"dataset": (str,), "split": (str, type(None)), "sensors": (list, 
                "skipped": (int,), "errors": (list,), "built": (str,), "config": (dict,), "template_up": (bool,)}
 _ARRAYS = ("descriptors", "features", "labels", "scan_ids", "rc_template", "gp_template",
            "length_ratio", "grip_radius")
-_OPTIONAL = ("widest_offset",)  # absent from libraries built before it: NaN
+_OPTIONAL = ("widest_offset", "widest_footprint")  # absent from libraries built before it: NaN
 # Entry keys of library_entry and the library's array names.
 _ENTRY_KEYS = {"descriptor": "descriptors", "features": "features", "label": "labels", "rc_template": "rc_template",
                "gp_template": "gp_template", "length_ratio": "length_ratio", "grip_radius": "grip_radius",
-               "widest_offset": "widest_offset"}
+               "widest_offset": "widest_offset", "widest_footprint": "widest_footprint"}
 
 
 HISTOGRAM_FEATURES = FEATURE_SCHEMA.leading_width(("vfh", "vfh_size"))  # the VFH and its size block
@@ -108,7 +109,8 @@ class VFHLibrary:
     """descriptors (n, 308) float32 VFH; features (n, F) float32 combined features;
     labels (n,) str handle types; scan_ids (n,) str; rc_template, gp_template (n, 3)
     template coordinates (NaN rows: no rotation centre); length_ratio (n,); grip_radius (n,)
-    metres; widest_offset (n,) metres, NaN but for knobs; provenance: dict; calibration: the score
+    metres; widest_offset (n,) metres, NaN but for knobs; widest_footprint (n,) metres, one pixel's
+    footprint at the knob centre's depth in the entry's scan, NaN but for knobs; provenance: dict; calibration: the score
     calibration map (ScoreCalibrator.to_dict) or None."""
 
     descriptors: np.ndarray
@@ -121,6 +123,7 @@ class VFHLibrary:
     grip_radius: np.ndarray
     provenance: dict = field(default_factory=dict)
     widest_offset: np.ndarray | None = None
+    widest_footprint: np.ndarray | None = None
     calibration: dict | None = None
 
     def __post_init__(self) -> None:
@@ -133,8 +136,9 @@ class VFHLibrary:
         self.gp_template = np.asarray(self.gp_template, dtype=np.float64).reshape(n, 3)
         self.length_ratio = np.asarray(self.length_ratio, dtype=np.float64).reshape(n)
         self.grip_radius = np.asarray(self.grip_radius, dtype=np.float64).reshape(n)
-        self.widest_offset = (np.full(n, np.nan) if self.widest_offset is None
-                              else np.asarray(self.widest_offset, dtype=np.float64).reshape(n))
+        for name in _OPTIONAL:
+            a = getattr(self, name)
+            setattr(self, name, np.full(n, np.nan) if a is None else np.asarray(a, dtype=np.float64).reshape(n))
         if self.labels.shape != (n,) or self.scan_ids.shape != (n,):
             raise InputError("library: labels and scan_ids must have one entry per descriptor")
         self._check(n)
@@ -149,7 +153,7 @@ class VFHLibrary:
             if bad.any():
                 raise InputError(f"library: {name} of {int(bad.sum())} entries are not finite "
                                  f"(first: {self.scan_ids[bad][0][:60]!r})")
-        for name in ("rc_template", "gp_template", "length_ratio", "grip_radius", "widest_offset"):
+        for name in ("rc_template", "gp_template", "length_ratio", "grip_radius") + _OPTIONAL:
             if np.isinf(getattr(self, name)).any():  # NaN is "none" for these, infinity nothing
                 raise InputError(f"library: {name} holds infinite values")
         unknown = sorted(set(self.labels.tolist()) - set(HANDLE_TYPES))

@@ -293,4 +293,5 @@ def observation_entry(obs: Observation, gt: dict, config: PipelineConfig) -> dic
             "rc_template": to_template(cub, None if rc is None else np.asarray(rc), obs.up),
             "gp_template": to_template(cub, gp, obs.up), "length_ratio": float(gt["length"]) / max(cub.extents[0], 1e-6),
             "grip_radius": radius,
-            "widest_offset": knob_widest_offset(door, obs.handle, gp) if gt["type"] == "knob" else float("nan")}
+            "widest_offset": knob_widest_offset(door, obs.handle, gp) if gt["type"] == "knob" else float("nan"),
+            "widest_footprint": float(gp[2]) * obs.pixel_pitch() if gt["type"] == "knob" else float("nan")}

@@ -13,6 +13,7 @@ from ..cloud import PointCloud
 from ..perception.cuboid import Cuboid
 from ..perception.door import Door
 from ..perception.handle import HandleCluster
+from ..perception.range_image import image_pitch
 from ..sensors import NoiseModel
 
 
@@ -36,6 +37,14 @@ class Observation:
     cloud: PointCloud | None = None
     mount_ends: np.ndarray | None = None
     noise: NoiseModel | None = None
+
+    def pixel_pitch(self) -> float:
+        """Angular size (rad) of one of the scan's pixels (range_image.image_pitch); NaN for a
+        cloud that is not organised."""
+        if self.cloud is None or not self.cloud.is_organized:
+            return float("nan")
+        images = self.cloud.organized_images()
+        return image_pitch(images[0], images[1])
 
     def handle_noise(self) -> tuple[float | None, float]:
         """(σ (m), the scan's depth noise at the handle's median depth, None when the noise is
