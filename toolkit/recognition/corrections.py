@@ -42,7 +42,8 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
     door is the template's, averaged with the widest slice's height less the templates'
     median widest_offset when they have one and the two agree within KNOB_WIDEST_AGREEMENT
     (two estimates with independent errors: the template's follows the library's knob
-    shapes, the slice's the knob's own). Each offset is scaled by one pixel's footprint at the
+    shapes, the slice's the knob's own); the slice's alone on a knob seen finer than the
+    entries were (finer_than_templates). Each offset is scaled by one pixel's footprint at the
     knob (its depth times pixel_pitch, rad) over the footprint it was measured at
     (widest_footprints, m; NaN or None: unscaled). Left as it is when
     the fit fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
@@ -52,10 +53,13 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
     axis_point, widest = fit
     gp = params.grasp_point
     height = float(gp @ door.normal + door.plane[3])
-    offsets = scaled_offsets(widest_offsets, widest_footprints, float(gp[2]) * pixel_pitch)
+    footprint = float(gp[2]) * pixel_pitch
+    offsets = scaled_offsets(widest_offsets, widest_footprints, footprint)
     if len(offsets):
         other = widest - float(np.median(offsets))
-        if abs(other - height) < KNOB_WIDEST_AGREEMENT:
+        if finer_than_templates(widest_footprints, footprint):
+            height = other
+        elif abs(other - height) < KNOB_WIDEST_AGREEMENT:
             height = 0.5 * (height + other)
     moved = axis_point + height * door.normal
     if np.linalg.norm(moved - gp) > KNOB_AXIS_AGREEMENT:
@@ -75,6 +79,15 @@ def scaled_offsets(offsets: np.ndarray | None, footprints: np.ndarray | None, fo
     scale = np.where(known, footprint / np.where(known, fp, 1.0), 1.0)
     off = off * scale
     return off[np.isfinite(off)]
+
+
+def finer_than_templates(footprints: np.ndarray | None, footprint: float) -> bool:
+    """Whether the knob's pixel footprint (m) is finer than any the matched entries were
+    measured at: their template heights were never learnt at that resolution, while the
+    widest slice only gets sharper."""
+    fp = np.asarray([] if footprints is None else footprints, dtype=np.float64)
+    fp = fp[np.isfinite(fp)]
+    return bool(len(fp)) and np.isfinite(footprint) and footprint < float(fp.min())
 
 
 def knob_widest_offset(door: Door, handle: HandleCluster, centre: np.ndarray) -> float:
