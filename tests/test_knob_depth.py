@@ -50,3 +50,12 @@ def test_offsets_without_depth_stay_as_measured():
                                [0.002, 0.006])
     # A scan without an organised image has no footprint: the offsets stay as measured.
     np.testing.assert_allclose(scaled_offsets(np.array([0.008]), np.array([0.002]), float("nan")), [0.008])
+
+
+def test_knob_within_the_entries_footprints_keeps_the_measured_offsets():
+    # Seen coarser than one matched entry: the result of a library without footprints.
+    door, handle, centre = _scene()
+    with_fp, without = _params(centre), _params(centre)
+    knob_on_axis(door, handle, with_fp, np.array([0.008, 0.008]), np.array([1.8 / 600.0, 0.1 / 600.0]), 1.0 / 600.0)
+    knob_on_axis(door, handle, without, np.array([0.008, 0.008]))
+    np.testing.assert_allclose(with_fp.grasp_point, without.grasp_point)

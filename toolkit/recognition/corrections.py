@@ -42,11 +42,14 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
     door is the template's, averaged with the widest slice's height less the templates'
     median widest_offset when they have one and the two agree within KNOB_WIDEST_AGREEMENT
     (two estimates with independent errors: the template's follows the library's knob
-    shapes, the slice's the knob's own); the slice's alone on a knob seen finer than the
-    entries were (finer_than_templates). Each offset is scaled by one pixel's footprint at the
-    knob (its depth times pixel_pitch, rad) over the footprint it was measured at
-    (widest_footprints, m; NaN or None: unscaled). Left as it is when
-    the fit fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that is not all knob)."""
+    shapes, the slice's the knob's own). On a knob seen finer than the entries were
+    (finer_than_templates; a close view), the slice's alone, each offset scaled by one
+    pixel's footprint at the knob (its depth times pixel_pitch, rad) over the footprint it
+    was measured at (widest_footprints, m), since the templates' heights were learnt at
+    coarser footprints only; within the entries' footprints the offsets are taken as
+    measured (there they follow the view's angle and noise as much as the footprint). Left
+    as it is when the fit fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that
+    is not all knob)."""
     fit = knob_revolution(door, handle)
     if fit is None:
         return
@@ -54,10 +57,11 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
     gp = params.grasp_point
     height = float(gp @ door.normal + door.plane[3])
     footprint = float(gp[2]) * pixel_pitch
-    offsets = scaled_offsets(widest_offsets, widest_footprints, footprint)
+    finer = finer_than_templates(widest_footprints, footprint)
+    offsets = scaled_offsets(widest_offsets, widest_footprints if finer else None, footprint)
     if len(offsets):
         other = widest - float(np.median(offsets))
-        if finer_than_templates(widest_footprints, footprint):
+        if finer:
             height = other
         elif abs(other - height) < KNOB_WIDEST_AGREEMENT:
             height = 0.5 * (height + other)
