@@ -84,7 +84,7 @@ def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
     assert door.carries == swing.max_carries(math.radians(80.0)) == 4 + swing.CARRY_MARGIN
 
 
-def _push_knob(monkeypatch, lags, pads=None, handle_type="knob"):
+def _push_held(monkeypatch, lags, pads=None, handle_type="knob"):
     """Swing._push_held on a stand-in hand whose lag (m) at each of the 40 waypoints is
     lags[i] (and finger 1's pad force, N, pads[i], over its physics steps); returns whether
     the knob was turned back, and the waypoints moved through."""
@@ -113,8 +113,8 @@ def _push_knob(monkeypatch, lags, pads=None, handle_type="knob"):
 
 def test_a_knobs_swing_held_by_the_jamb_stops_and_turns_the_knob_back(monkeypatch):
     # A free swing lags 0.1-0.2 mm; the jamb holds the hand from waypoint 20 (5 deg) on.
-    assert _push_knob(monkeypatch, [0.0002] * 40) == (False, 40)
-    assert _push_knob(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023]) == (True, 21)
+    assert _push_held(monkeypatch, [0.0002] * 40) == (False, 40)
+    assert _push_held(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023]) == (True, 21)
 
 
 def test_a_held_push_swing_stops_where_a_pad_is_pressed_hard(monkeypatch):
@@ -125,10 +125,10 @@ def test_a_held_push_swing_stops_where_a_pad_is_pressed_hard(monkeypatch):
     guard = swing.PAD_GUARD * gripper.pad_force_limit()
     assert 60.0 < guard < 150.0
     lags = [0.0002] * 40
-    assert _push_knob(monkeypatch, lags, [15.0] * 12 + [guard + 20.0] + [230.0] * 27, "pull_handle") == (False, 14)
-    assert _push_knob(monkeypatch, lags, [15.0] * 40, "pull_handle") == (False, 40)
+    assert _push_held(monkeypatch, lags, [15.0] * 12 + [guard + 20.0] + [230.0] * 27, "pull_handle") == (False, 14)
+    assert _push_held(monkeypatch, lags, [15.0] * 40, "pull_handle") == (False, 40)
     # One waypoint's impulse (a contact being made) does not stop it.
-    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [300.0] + [15.0] * 34, "pull_handle") == (False, 40)
-    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [guard + 1.0] * 35) == (True, 7)
+    assert _push_held(monkeypatch, lags, [15.0] * 5 + [300.0] + [15.0] * 34, "pull_handle") == (False, 40)
+    assert _push_held(monkeypatch, lags, [15.0] * 5 + [guard + 1.0] * 35) == (True, 7)
     # Stick-slip: the force comes and goes.
-    assert _push_knob(monkeypatch, lags, [15.0] * 5 + [guard + 30.0, 20.0, guard + 50.0] + [15.0] * 32) == (True, 8)
+    assert _push_held(monkeypatch, lags, [15.0] * 5 + [guard + 30.0, 20.0, guard + 50.0] + [15.0] * 32) == (True, 8)

@@ -29,10 +29,10 @@ HINGE_REFIT_MAX = 0.6
 # m between the commanded and the measured TCP at the end of the swing: the door held the
 # hand back.
 HELD_BACK = 0.04
-# m of it at a waypoint of a knob's push swing: the hand has met the frame (Swing._push_knob).
+# m of it at a waypoint of a held push swing: the hand has met the frame (Swing._push_held).
 # A free swing lags 0.1-0.2 mm; against the jamb's lining the lag runs 0.5, 1.1, 2.3, 6.7 mm
 # over four waypoints while the digit's load rises past the pads' limit.
-KNOB_HELD_BACK = 0.001
+PUSH_HELD_BACK = 0.001
 # Share of the pad's force limit (gripper.pad_force_limit) at which a held push swing stops:
 # a grip presses 15-25 N per pad, a digit caught against the lining climbs past the limit
 # within a few hundredths of a second, and the criterion judges 0.2 s held.
@@ -124,7 +124,7 @@ class Swing(Skill):
         for being held back or a digit pressed hard: a handle sits a backset from the latch
         edge, and the digits on its latch side (the two fingers round a vertical bar, the
         digit a knob's turn brought round) meet the jamb's lining as the leaf swings in.
-        Held back by more than KNOB_HELD_BACK, or a pad pressed beyond PAD_GUARD of what the
+        Held back by more than PUSH_HELD_BACK, or a pad pressed beyond PAD_GUARD of what the
         finger's drives react at two of the last three waypoints (the median of the pads'
         readings over each; a digit caught between handle and lining), the hand stops where
         it is, the door ajar and its latch clear of the strike; a knob is
@@ -148,7 +148,7 @@ class Swing(Skill):
                 held = lag(ctx)
                 pressed = float(np.median(readings)) if readings else 0.0
                 recent = (recent + [pressed > guard])[-3:]
-                if held > KNOB_HELD_BACK or sum(recent) >= 2:
+                if held > PUSH_HELD_BACK or sum(recent) >= 2:
                     break
             else:
                 ctrl.wait(0.1)
