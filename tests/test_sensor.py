@@ -1,11 +1,10 @@
 """The Kinect model against its formulas, and the intrinsics against pybullet's renderer."""
 import numpy as np
-import pybullet as pb
 import pytest
 
 from generators.config import SensorConfig
 from generators.sensor import make_sensor
-from generators.sensor.camera import FAR, NEAR, Intrinsics, depth_from_buffer, look_at, pybullet_view_matrix, to_camera
+from generators.sensor.camera import Intrinsics
 from generators.sensor.kinect import apply_kinect_noise, projector_shadow
 from generators.sensor.kinect import axial_sigma, depth_noise, disparity_step, lateral_sigma_px
 
@@ -96,33 +95,3 @@ def test_grazing_incidence_dropout():
     assert grazing.any() and (out[grazing, 320] == 0).all()
 
 
-def test_intrinsics_match_renderer_on_known_corners():
-    """Corners of a box rendered by pybullet land on the pixels K predicts (±0.5 px)."""
-    cid = pb.connect(pb.DIRECT)
-    try:
-        half = [0.2, 0.01, 0.15]
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[1, 0, 0, 1], physicsClientId=cid)
-        pb.createMultiBody(0, col, vis, basePosition=[0.1, 0, 1.0], physicsClientId=cid)
-        T = look_at(np.array([0.0, -1.5, 1.1]), np.array([0.05, 0.0, 1.05]))
-        proj = pb.computeProjectionMatrixFOV(np.degrees(INTR.fov_vertical), INTR.width / INTR.height, NEAR, FAR)
-        _, _, _, buf, seg = pb.getCameraImage(INTR.width, INTR.height, pybullet_view_matrix(T), proj,
-                                              renderer=pb.ER_TINY_RENDERER, physicsClientId=cid)
-        seg = np.asarray(seg).reshape(INTR.height, INTR.width)
-        depth = depth_from_buffer(np.asarray(buf).reshape(INTR.height, INTR.width))
-        rows, cols = np.nonzero(seg == 0)
-        # Front face corners (y = -0.01) in the world.
-        corners = np.array([[0.1 + sx * 0.2, -0.01, 1.0 + sz * 0.15] for sx in (-1, 1) for sz in (-1, 1)])
-        uv = INTR.project(to_camera(T, corners))
-        # The extreme covered pixel centres lie inside the projected outline, less than one
-        # pixel from its edge: a principal point off by one pixel fails this.
-        lo, hi = uv.min(0), uv.max(0)
-        for got_lo, got_hi, a in ((cols.min(), cols.max(), 0), (rows.min(), rows.max(), 1)):
-            assert lo[a] - 0.05 <= got_lo < lo[a] + 1.0
-            assert hi[a] - 1.0 < got_hi <= hi[a] + 0.05
-        # And the depth at the face centre is the optical-frame z of that point.
-        c = to_camera(T, np.array([[0.1, -0.01, 1.0]]))[0]
-        u, v = INTR.project(c[None])[0]
-        assert depth[int(round(v)), int(round(u))] == pytest.approx(c[2], abs=0.003)
-    finally:
-        pb.disconnect(cid)

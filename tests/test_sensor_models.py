@@ -9,7 +9,7 @@ import pytest
 
 from generators.config import SensorConfig, load_config
 from generators.sensor import SENSORS, make_sensor, scene_sensor
-from generators.sensor.camera import FAR, NEAR, look_at, pybullet_view_matrix, to_camera
+from generators.sensor.camera import FAR, NEAR, depth_from_buffer, look_at, pybullet_view_matrix, to_camera
 from generators.sensor.stereo import StereoD4xx
 from generators.sensor.tof import TimeOfFlight
 from toolkit.errors import ConfigError
@@ -263,10 +263,11 @@ def test_scene_sensor_draws_from_the_mix_on_its_own_stream():
     assert scene_sensor(SensorConfig(model="femto_bolt"), 0, 3).name == "femto_bolt"
 
 
-@pytest.mark.parametrize("name", ["d435", "azure_kinect_nfov", "azure_kinect_wfov", "iphone_lidar"])
+@pytest.mark.parametrize("name", ["kinect_v1", "d435", "azure_kinect_nfov", "azure_kinect_wfov", "iphone_lidar"])
 def test_intrinsics_match_renderer_at_each_resolution(name):
     """Corners of a box rendered by pybullet land on the pixels K predicts (±0.5 px) at the
-    model's resolution: TinyRenderer's cy = H/2 - 1 holds for these sizes too."""
+    model's resolution (TinyRenderer's cy = H/2 - 1 holds for every size), and the depth at the
+    face centre is that point's optical-frame z (±3 mm)."""
     intr = make_sensor(SensorConfig(), name).intrinsics()
     cid = pb.connect(pb.DIRECT)
     try:
@@ -276,15 +277,21 @@ def test_intrinsics_match_renderer_at_each_resolution(name):
         pb.createMultiBody(0, col, vis, basePosition=[0.1, 0, 1.0], physicsClientId=cid)
         T = look_at(np.array([0.0, -1.5, 1.1]), np.array([0.05, 0.0, 1.05]))
         proj = pb.computeProjectionMatrixFOV(np.degrees(intr.fov_vertical), intr.width / intr.height, NEAR, FAR)
-        _, _, _, _, seg = pb.getCameraImage(intr.width, intr.height, pybullet_view_matrix(T), proj,
-                                            renderer=pb.ER_TINY_RENDERER, physicsClientId=cid)
+        _, _, _, buf, seg = pb.getCameraImage(intr.width, intr.height, pybullet_view_matrix(T), proj,
+                                              renderer=pb.ER_TINY_RENDERER, physicsClientId=cid)
         rows, cols = np.nonzero(np.asarray(seg).reshape(intr.height, intr.width) == 0)
+        depth = depth_from_buffer(np.asarray(buf).reshape(intr.height, intr.width))
         corners = np.array([[0.1 + sx * 0.2, -0.01, 1.0 + sz * 0.15] for sx in (-1, 1) for sz in (-1, 1)])
         uv = intr.project(to_camera(T, corners))
         lo, hi = uv.min(0), uv.max(0)
+        # The extreme covered pixel centres lie inside the projected outline, less than one
+        # pixel from its edge: a principal point off by one pixel fails this.
         for got_lo, got_hi, a in ((cols.min(), cols.max(), 0), (rows.min(), rows.max(), 1)):
             assert lo[a] - 0.05 <= got_lo < lo[a] + 1.0
             assert hi[a] - 1.0 < got_hi <= hi[a] + 0.05
+        c = to_camera(T, np.array([[0.1, -0.01, 1.0]]))[0]
+        u, v = intr.project(c[None])[0]
+        assert depth[int(round(v)), int(round(u))] == pytest.approx(c[2], abs=0.003)
     finally:
         pb.disconnect(cid)
 
