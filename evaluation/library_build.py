@@ -25,7 +25,7 @@ from toolkit.recognition.calibration import EVIDENCE, ScoreCalibrator, observati
 from toolkit.recognition.library import VFHLibrary
 from toolkit.recognition.matcher import UNKNOWN
 from toolkit.recognition.pipeline import (DoorPipeline, PipelineConfig, library_entry, load_pipeline_config,
-                                          noise_ratio)
+                                          too_noisy)
 from toolkit.runtime.executor import make_executor
 
 from .sensors import sensor_labels, sensors_in
@@ -183,7 +183,7 @@ def _scan_evidence(pipeline: DoorPipeline, cloud, gt_type: str) -> dict:
         return {"status": "no_door"}
     except NoHandleError:
         return {"status": "no_handle"}
-    if noise_ratio(obs) > pipeline.config.noise.max_noise_ratio:
+    if too_noisy(obs, pipeline.config.noise):
         return {"status": "unknown_handle"}
     c, margin = pipeline.stages["recognition"].uncalibrated(obs)
     if c.label == UNKNOWN:

@@ -41,7 +41,7 @@ from evaluation.sensors import noise_fields, sensor_name
 from toolkit.perception.door import NoDoorError
 from toolkit.perception.handle import NoHandleError
 from toolkit.recognition.library import VFHLibrary
-from toolkit.recognition.pipeline import STAGES, DoorPipeline, Recognition, load_pipeline_config, noise_ratio
+from toolkit.recognition.pipeline import STAGES, DoorPipeline, Recognition, load_pipeline_config, too_noisy
 
 
 def _pct(v, q):
@@ -109,7 +109,7 @@ def evaluate(dataset: str, library: VFHLibrary, config, split: str, sensors=None
             continue
         observe_ms = (time.perf_counter() - t0) * 1000
         rec.update(noise_fields(obs))
-        if noise_ratio(obs) > config.noise.max_noise_ratio:
+        if too_noisy(obs, config.noise):
             # As DoorPipeline.run: the handle is lost in the noise, its type is not given.
             rec["status"] = "unknown_handle"
             rec["hits"] = {m: False for m in pipes}

@@ -113,6 +113,9 @@ class NoiseConfig(StrictModel):
     # standoff a cluster stands within 1.5σ of the handle stage's 2.5σ floor, where blobs of
     # noise that crossed the floor stand too.
     max_noise_ratio: float = Field(0.25, gt=0)
+    # ... unless its median height reaches this many σ (recognition.noise_gate): the points of a
+    # patch of noise that crossed that floor stand just past it, a handle's at its grip.
+    min_median_sigmas: float = Field(2.6, gt=0)
 
 
 class ResolutionConfig(StrictModel):

@@ -34,6 +34,7 @@ from .corrections import knob_widest_offset
 from .feature_schema import FEATURE_SCHEMA, N_COLOUR_FEATURES, combined_features
 from .library import VFHLibrary
 from .matcher import UNKNOWN
+from .noise_gate import noise_ratio, too_noisy
 from .parameters import FIXED_TYPES, handle_frame, to_template
 from .records import Observation, Recognition
 from .stages import Classification, Hinge, build_stages
@@ -41,7 +42,7 @@ from .stages.resolution import RESOLUTION_TOLERANCE
 
 STAGES = ("pass_through", "noise", "door", "handle", "features", "recognition", "parameters")
 
-__all__ = ["DoorPipeline", "Observation", "Recognition", "library_entry", "observation_entry", "noise_ratio",
+__all__ = ["DoorPipeline", "Observation", "Recognition", "library_entry", "observation_entry", "noise_ratio", "too_noisy",
            "load_pipeline_config", "PipelineConfig", "PassThroughConfig", "RangeImageConfig", "DoorStageConfig",
            "HandleStageConfig", "RecognitionConfig", "Offsets", "ParametersConfig", "NoiseConfig",
            "ResolutionConfig", "DEFAULT_CONFIG", "DEFAULT_LIBRARY", "STAGES", "FEATURE_SCHEMA",
@@ -203,12 +204,10 @@ class DoorPipeline:
         res.door_plane_normal = door.normal.tolist()
         res.door_plane_point = door.outline.mean(axis=0).tolist()
         t = time.perf_counter()
-        ratio = noise_ratio(obs)
-        limit = self.config.noise.max_noise_ratio
-        if ratio > limit:
+        undecidable = too_noisy(obs, self.config.noise)
+        if undecidable:
             _lap(timing, "recognition", t)
-            return _finish(res, "unknown_handle", f"the depth noise at the handle is {ratio:.2f} of its standoff "
-                           f"(above {limit:g}): its shape cannot be told", timing, t0)
+            return _finish(res, "unknown_handle", undecidable, timing, t0)
         if classification is None:
             classification = self.stages["recognition"].run(obs)
         label, score = classification.label, classification.score
@@ -245,16 +244,6 @@ class DoorPipeline:
         if p.door_axis_point is not None:
             res.door_axis_point = p.door_axis_point.tolist()
             res.door_axis_direction = p.door_axis_direction.tolist()
-
-
-def noise_ratio(obs: Observation) -> float:
-    """The scan's depth noise sigma at the handle's median depth over the handle's standoff
-    (95th percentile of its heights above the door): past a fraction of one, the handle's
-    shape is lost in the noise. 0 when the noise is unknown."""
-    sigma, standoff = obs.handle_noise()
-    if sigma is None or len(obs.handle.heights) == 0:
-        return 0.0
-    return sigma / max(standoff, 1e-6)
 
 
 def _lap(timing: dict, name: str, t: float) -> float:
