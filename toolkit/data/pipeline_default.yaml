@@ -12,7 +12,8 @@ noise:                 # the depth noise sigma(z) = c0 + c1 z + c2 z^2 (m) that 
   step_px: 4                   # estimate: every step_px-th pixel is sampled
   correlation_step_px: 8       # correlation width of the noise (handle stage noise test): every 8th pixel of the image
   max_noise_ratio: 0.25        # sigma at the handle over its standoff beyond which the type is undecidable (unknown_handle): under 4 sigma it stands where noise blobs over the 2.5-sigma floor do
-  min_median_sigmas: 2.6      # ... unless the median of its heights reaches this many sigma: a noise blob's points stand just past the floor, a handle's at its grip
+  min_median_sigmas: 2.6      # ... unless the median of its heights reaches this many sigma (a large noise patch stands at the floor it crossed)
+  gate_alpha: 0.001            # ... and its excess over them what noise alone reaches on the scan with this probability (a small patch stands on few points)
 resolution:
   reference_focal_px: 580.0    # a reference scale, not a sensor: the pixel counts below were tuned on images of this focal length; others scale them
 pass_through:          # pcl::PassThrough on z (depth), metres; null: the scan's sensor record's working range

@@ -113,9 +113,13 @@ class NoiseConfig(StrictModel):
     # standoff a cluster stands within 1.5σ of the handle stage's 2.5σ floor, where blobs of
     # noise that crossed the floor stand too.
     max_noise_ratio: float = Field(0.25, gt=0)
-    # ... unless its median height reaches this many σ (recognition.noise_gate): the points of a
-    # patch of noise that crossed that floor stand just past it, a handle's at its grip.
+    # ... unless its median height reaches this many σ and its excess over them what noise alone
+    # reaches on the scan with probability gate_alpha (recognition.noise_gate): a large patch of
+    # noise stands at the floor it crossed, a small one on few points. gate_alpha is stricter
+    # than the handle stage's noise_alpha, whose bound falls short of noise's heavy tail
+    # (sensors.noise_blobs) and which, passed, costs a candidate, not a confident wrong type.
     min_median_sigmas: float = Field(2.6, gt=0)
+    gate_alpha: float = Field(0.001, gt=0, lt=1)
 
 
 class ResolutionConfig(StrictModel):
