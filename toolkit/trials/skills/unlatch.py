@@ -11,7 +11,8 @@ back: held back sooner, the handle has not been seen to turn at all. On a lever,
 fingers pushed open by the lever (the hand's encoders) are its stop as well: the lever
 bears on the fingers on top and cannot turn without them. On a knob they are not: a knob
 is round about its spindle, so a friction grip slides round it with the pads' touch where
-it was, and fingers pushed open tell that the grip gave, not how far the knob turned. Even
+it was, and fingers pushed open tell no more than that the grip may have given, not how
+far the knob turned: the turn goes on (FINGER_YIELD). Even
 a knob's stop is a reading, not a proof: none of the robot's readings tells a knob turning
 against a weak spring from a grip sliding round a knob that stays (the wrist's moment about
 the spindle is the spring's in one case, the pads' sliding friction in the other); the
@@ -75,6 +76,13 @@ SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # can push, i.e. it stands at its stop while the arm turns on. A friction grip yields at
 # its fingers long before the wrist feels STOP_FORCE_RISE. (Under the hold-constraint
 # ablation the weld, not the fingers, carries the handle: their joints tell nothing there.)
+# On a knob it ends no turn: there the fingers were pushed open 7 deg within the first
+# 14-20 deg, at a third of the spring's moment at the unlatch angle, while the knob turned
+# as far as the hand (the standard set's s000141 and s000150, a grasp pressing one pad
+# harder than the others evening out); stopped there, the knob was left short of its latch
+# and the test pull's pads sliding along it read as the door giving. The turn goes on to
+# the stop or the limit and the test decides; the yield is reported (TurnReport.grip_gave)
+# where no stop followed it.
 FINGER_YIELD = math.radians(6.0)
 
 
@@ -212,6 +220,7 @@ class Unlatch(Skill):
         stop_moment = STOP_FORCE_RISE * r_grip
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
+        gave = None  # (waypoint, rad, N m): where the fingers were first pushed open on a knob
         for i in range(1, n + 1):
             ctrl.move_to(ctrl.ik(pose(pos[i] + offset, rot[i]), ctrl.q_cmd, base_weight=50.0,
                                  what=f"unlatch waypoint {i}"), min_time=TURN_SEG_TIME, settle=0.0)
@@ -227,14 +236,21 @@ class Unlatch(Skill):
             flex = finger_flex(ctx)
             flex_max = np.maximum(flex_max, flex)
             yielded = float(np.max(flex_max - flex))
+            pushed_open = ctx.hold == "contact" and yielded > FINGER_YIELD
             if i == 1:
                 # The moment of the first step is the handle's spring and friction with the
                 # arm's own loading of the grip: the baseline of the rise.
                 m0 = moment
             elif lag > STOP_LAG or force_rise > STOP_FORCE_RISE or moment - m0 > stop_moment or \
-                    (ctx.hold == "contact" and yielded > FINGER_YIELD):
+                    (pushed_open and ctx.handle_type != "knob"):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
+            elif pushed_open and gave is None:
+                # On a knob the turn goes on (see FINGER_YIELD).
+                gave = (i, yielded, moment)
+                ctx.log("unlatch", f"the fingers are pushed open {math.degrees(yielded):.1f} deg on the knob after "
+                                   f"{math.degrees(i * limit / n - lag):.1f} deg (moment {moment:.2f} N m): "
+                                   "the turn goes on", yielded=yielded)
             if lag <= STOP_LAG:
                 followed = max(followed, i * limit / n - lag)
             f = sensors.wrist_force()
@@ -255,6 +271,10 @@ class Unlatch(Skill):
         if stopped is None:
             ctx.log("unlatch", f"turned to the limit, {math.degrees(turned):.1f} deg, no stop felt",
                     turned=turned, stop_felt=False)
+            if gave is not None:
+                report.grip_gave = True
+                ctx.slips += 1
+                ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
             return report
         # Stop pressing on whatever holds the hand: the command goes back to where it is.
         ctrl.q_cmd = sensors.joint_positions()
