@@ -273,3 +273,21 @@ def test_a_lever_whose_door_gives_to_the_test_pull_is_not_taken_back():
         [e["message"] for e in r.events[:first + 1]]
     assert tests[0]["gave"] and tests[0]["handle_moved"] >= 0.5 * tests[0]["moved"], tests[0]["message"]
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_knob_is_turned_on_past_fingers_pushed_open_early():
+    """A cylinder knob on a pull door (standard set s000145), two pads on it after closing:
+    within the first 18 deg of turn, at a third of the spring's moment at its unlatch angle,
+    the fingers are pushed open 11 deg while the knob turns with the hand. Read as the grip
+    giving, the turn stopped there with the knob at 0.31 rad, short of its 0.61 rad unlatch
+    angle, and the test pull's pads sliding along the knob read as the door giving: the
+    swing slipped off a latched door at 0 deg. Turned on to the knob's stop, the latch is
+    freed and the door pulled open."""
+    spec = _spec("s000145")
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    assert r.handle_max >= spec.handle["params"]["unlatch"], r.handle_max
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
