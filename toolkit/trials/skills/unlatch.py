@@ -78,8 +78,8 @@ SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # ablation the weld, not the fingers, carries the handle: their joints tell nothing there.)
 # On a knob it ends no turn: there the fingers were pushed open 7 deg within the first
 # 14-20 deg, at a third of the spring's moment at the unlatch angle, while the knob turned
-# as far as the hand (the standard set's s000141 and s000150, a grasp pressing one pad
-# harder than the others evening out); stopped there, the knob was left short of its latch
+# as far as the hand (the standard set's s000141, s000145 and s000150; on s000150 a grasp
+# pressing one pad five times harder than the others evening out); stopped there, the knob was left short of its latch
 # and the test pull's pads sliding along it read as the door giving. The turn goes on to
 # the stop or the limit and the test decides; the yield is reported (TurnReport.grip_gave)
 # where no stop followed it.
@@ -220,7 +220,7 @@ class Unlatch(Skill):
         stop_moment = STOP_FORCE_RISE * r_grip
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
-        gave = None  # (waypoint, rad, N m): where the fingers were first pushed open on a knob
+        gave = False  # the fingers pushed open on a knob
         for i in range(1, n + 1):
             ctrl.move_to(ctrl.ik(pose(pos[i] + offset, rot[i]), ctrl.q_cmd, base_weight=50.0,
                                  what=f"unlatch waypoint {i}"), min_time=TURN_SEG_TIME, settle=0.0)
@@ -245,9 +245,9 @@ class Unlatch(Skill):
                     (pushed_open and ctx.handle_type != "knob"):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
-            elif pushed_open and gave is None:
+            elif pushed_open and not gave:
                 # On a knob the turn goes on (see FINGER_YIELD).
-                gave = (i, yielded, moment)
+                gave = True
                 ctx.log("unlatch", f"the fingers are pushed open {math.degrees(yielded):.1f} deg on the knob after "
                                    f"{math.degrees(i * limit / n - lag):.1f} deg (moment {moment:.2f} N m): "
                                    "the turn goes on", yielded=yielded)
@@ -271,7 +271,7 @@ class Unlatch(Skill):
         if stopped is None:
             ctx.log("unlatch", f"turned to the limit, {math.degrees(turned):.1f} deg, no stop felt",
                     turned=turned, stop_felt=False)
-            if gave is not None:
+            if gave:
                 report.grip_gave = True
                 ctx.slips += 1
                 ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
