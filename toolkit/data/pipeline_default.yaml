@@ -79,4 +79,5 @@ parameters:
   cuboid: door_aligned         # door_aligned | obb (fit_cuboid)
   front_percentile: 90.0       # the handle box's front face at this percentile of the standoff (noise-robust)
   template_neighbors: 6
+  template_size_quantile: 0.05 # knobs beyond the library's sizes (this quantile to 1 - it) scale the templates' depths
   offsets: {}

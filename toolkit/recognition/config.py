@@ -79,6 +79,10 @@ class ParametersConfig(StrictModel):
     cuboid: Literal["door_aligned", "obb"] = "door_aligned"
     front_percentile: float = Field(90.0, gt=50.0, le=100.0)  # handle box's front face
     template_neighbors: int = Field(6, ge=1)
+    # A knob larger or smaller than the library's knobs (their in-plane sizes between this
+    # quantile and its complement) has its templates' depths scaled by its size beyond that
+    # range: offsets in metres learnt on smaller knobs put a larger one's centre too proud.
+    template_size_quantile: float = Field(0.05, ge=0.0, lt=0.5)
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
     @field_validator("offsets")

@@ -19,7 +19,10 @@ from ..perception.revolution import revolution_axis, widest_height
 from ..perception.surface import to_plane_coordinates
 
 KNOB_AXIS_AGREEMENT = 0.02  # m
-KNOB_WIDEST_AGREEMENT = 0.008  # m: tulip and ball centres differ by ~4 mm in template height
+# m: within it the template's height and the widest slice's are averaged (the template's
+# errs with the library's knob shapes, by ~10 mm on knobs larger than the library's, the
+# slice's with the knob's own view); beyond it they are not taken for one knob.
+KNOB_WIDEST_AGREEMENT = 0.02
 PUSH_BAR_CENTRE_AGREEMENT = 0.08  # m
 
 

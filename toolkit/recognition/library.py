@@ -251,6 +251,11 @@ class VFHLibrary:
             self._cache[key] = clf.fit(self.features[:, :columns], self.labels)
         return self._cache[key]
 
+    def extents(self) -> np.ndarray:
+        """(n, 3) each entry's handle cuboid extents along axes 1-3 (m), read from its
+        features' extents block (decimetres)."""
+        return self.features[:, FEATURE_SCHEMA.columns("extents")].astype(np.float64) / 10.0
+
     def summary(self) -> dict[str, int]:
         """Entries per handle type."""
         types, counts = np.unique(self.labels, return_counts=True)

@@ -164,13 +164,23 @@ class PaperRule:
 
 class TemplateRule:
     """Template transfer: median of the matched entries' template coordinates (see the
-    module docstring) mapped onto the query cuboid."""
+    module docstring) mapped onto the query cuboid, with two corrections where a fraction
+    or an offset learnt on the entries does not carry over to a handle of another size
+    (lever_hub, knob_depth)."""
 
     def apply(self, handle_type: str, cuboid: Cuboid, rc_t: np.ndarray, gp_t: np.ndarray,
-              length_ratio: np.ndarray, grip_radius: np.ndarray, up: np.ndarray | None = None) -> HandleParameters:
+              length_ratio: np.ndarray, grip_radius: np.ndarray, up: np.ndarray | None = None,
+              entry_extents: np.ndarray | None = None, size_range: tuple[float, float] | None = None) -> HandleParameters:
         """rc_t, gp_t: (k, 3) template coordinates of the matched entries (NaN rows for
         fixed handles); length_ratio: (k,) handle length / extent 1; grip_radius (k,) m;
-        up: the world up the templates were signed by (see to_template), or None."""
+        up: the world up the templates were signed by (see to_template), or None;
+        entry_extents: (k, 3) the entries' own cuboid extents (m), or None (no correction);
+        size_range: (lo, hi) m, the library's knob sizes (knob_size), or None."""
+        rc_t, gp_t = np.array(rc_t, dtype=np.float64), np.array(gp_t, dtype=np.float64)
+        if entry_extents is not None and handle_type == "lever":
+            rc_t, gp_t = lever_hub(rc_t, gp_t, np.asarray(entry_extents, dtype=np.float64), float(cuboid.extents[0]))
+        if size_range is not None and handle_type == "knob":
+            rc_t, gp_t = knob_depth(rc_t, gp_t, float(knob_size(cuboid.extents)), size_range)
         gp = from_template(cuboid, np.nanmedian(gp_t, axis=0), up)
         rc = None
         if handle_type not in FIXED_TYPES and np.isfinite(rc_t).any():
@@ -178,3 +188,46 @@ class TemplateRule:
         a1 = cuboid.rotation[:, 0] if handle_type != "knob" else -cuboid.rotation[:, 1]
         length = float(np.median(length_ratio) * cuboid.extents[0])
         return HandleParameters(rc, gp, length, a1, float(np.median(grip_radius)))
+
+
+def lever_hub(rc_t: np.ndarray, gp_t: np.ndarray, entry_extents: np.ndarray,
+              length: float) -> tuple[np.ndarray, np.ndarray]:
+    """A lever's templates (k, 3) rewritten for a query cuboid of extent `length` (m) along
+    axis 1. The hub (where the neck enters the grip) stands a distance from the grip's root
+    end (-axis 1) set by the neck and the grip's rounded root, not by the lever's length, so
+    it keeps each entry's distance in metres; the grasp point keeps its fraction of the span
+    from the hub to the free end (the grasp is a share of the length beyond the spindle).
+    entry_extents: (k, 3) m. As a fraction of the whole box, a hub learnt on long levers
+    lands past the spindle of a short one."""
+    rc_t, gp_t = rc_t.copy(), gp_t.copy()
+    e = entry_extents[:, 0]
+    hub = (rc_t[:, 0] + 0.5) * e  # metres from the root end
+    share = ((gp_t[:, 0] + 0.5) * e - hub) / np.where(e - hub > 0, e - hub, np.nan)
+    ok = np.isfinite(hub) & (hub < length) & np.isfinite(share)
+    rc_t[ok, 0] = hub[ok] / length - 0.5
+    gp_t[ok, 0] = (hub[ok] + share[ok] * (length - hub[ok])) / length - 0.5
+    return rc_t, gp_t
+
+
+def knob_size(extents: np.ndarray) -> np.ndarray:
+    """A knob's in-plane size (m): the larger of its cuboid's extents (3,) or (k, 3) along
+    axes 1-2; () or (k,)."""
+    e = np.asarray(extents, dtype=np.float64)
+    return np.maximum(e[..., 0], e[..., 1])
+
+
+def knob_depth(rc_t: np.ndarray, gp_t: np.ndarray, size: float,
+               size_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Knob templates (k, 3) with their depths behind the front face scaled by the knob's
+    size (m) over the nearest end of the library's size range (m) when it lies outside it:
+    a knob's widest section stands behind its front in proportion to its size (a ball's by
+    its radius), which the entries' offsets, all learnt on smaller (or larger) knobs, miss.
+    Within the range the entries' offsets are kept, as measured on similar knobs."""
+    lo, hi = size_range
+    if not (np.isfinite(size) and 0 < lo <= hi):
+        return rc_t, gp_t
+    scale = size / min(max(size, lo), hi)
+    rc_t, gp_t = rc_t.copy(), gp_t.copy()
+    rc_t[:, 2] *= scale
+    gp_t[:, 2] *= scale
+    return rc_t, gp_t

@@ -14,7 +14,7 @@ from ..config import ParameterStageConfig
 from ..corrections import knob_on_axis, push_bar_centre
 from ..library import VFHLibrary
 from ..matcher import Chi2Reference
-from ..parameters import HandleParameters, PaperRule, TemplateRule, handle_frame
+from ..parameters import HandleParameters, PaperRule, TemplateRule, handle_frame, knob_size
 from ..records import Observation
 from .hinge import Hinge
 
@@ -51,13 +51,23 @@ class ParametersStage:
         self.template_rule = TemplateRule()
         self._by_type: dict = {}
         self._by_type_library = None
+        self._extents = self._size_range = None
+
+    def _gathered(self) -> VFHLibrary:
+        """The library, with what is read from all its entries gathered once per library:
+        the entries of each type, their cuboid extents and the range of its knobs' sizes."""
+        lib = self.library
+        if self._by_type_library is not lib:
+            self._by_type, self._by_type_library = {}, lib
+            self._extents = lib.extents()
+            q = self.config.rules.template_size_quantile
+            knobs = knob_size(self._extents[lib.labels == "knob"])
+            self._size_range = tuple(np.quantile(knobs, [q, 1.0 - q])) if len(knobs) else None
+        return lib
 
     def template_neighbors(self, obs: Observation, label: str) -> np.ndarray:
         """Indices of the k library entries of type `label` nearest in VFH (chi-square)."""
-        lib = self.library
-        # The library's entries of each type, gathered once per library.
-        if self._by_type_library is not lib:
-            self._by_type, self._by_type_library = {}, lib
+        lib = self._gathered()
         if label not in self._by_type:
             same = np.flatnonzero(lib.labels == label)
             self._by_type[label] = (same, Chi2Reference(lib.descriptors[same].astype(np.float64)) if len(same) else None)
@@ -77,10 +87,11 @@ class ParametersStage:
         paper = self.paper_rule.apply(label, cub)
         rules = {"paper": paper}
         if len(nn):
-            lib = self.library
+            lib = self._gathered()
             up = obs.up if lib.provenance.get("template_up", False) else None
             rules["template"] = self.template_rule.apply(label, cub, lib.rc_template[nn], lib.gp_template[nn],
-                                                         lib.length_ratio[nn], lib.grip_radius[nn], up)
+                                                         lib.length_ratio[nn], lib.grip_radius[nn], up,
+                                                         self._extents[nn], self._size_range)
         if label == "push_bar":
             for p in rules.values():
                 p.grasp_point = push_bar_centre(door, cub, p.grasp_point)
