@@ -3,7 +3,7 @@
 - knob: the centre moved across the door onto the axis of revolution fitted to the knob's
   points, its height above the door averaged with the widest slice's (knob_on_axis);
 - push bar: the grasp point moved along the bar to the middle between the door's two edges
-  (push_bar_centre).
+  and to the middle between its end housings (push_bar_centre).
 
 Camera optical frame, metres.
 """
@@ -17,6 +17,7 @@ from ..perception.door import Door
 from ..perception.handle import HandleCluster
 from ..perception.revolution import revolution_axis, widest_height
 from ..perception.surface import to_plane_coordinates
+from .hinge_side import LATCH_HOUSING_MIN, cluster_housings
 
 KNOB_AXIS_AGREEMENT = 0.02  # m
 # m: within it the template's height and the widest slice's are averaged (the template's
@@ -24,6 +25,7 @@ KNOB_AXIS_AGREEMENT = 0.02  # m
 # slice's with the knob's own view); beyond it they are not taken for one knob.
 KNOB_WIDEST_AGREEMENT = 0.02
 PUSH_BAR_CENTRE_AGREEMENT = 0.08  # m
+PUSH_BAR_HOUSING_AGREEMENT = 0.02  # m: edges' and housings' middles averaged within it
 
 
 def knob_revolution(door: Door, handle: HandleCluster):
@@ -106,15 +108,34 @@ def knob_widest_offset(door: Door, handle: HandleCluster, centre: np.ndarray) ->
     return fit[1] - float(np.asarray(centre) @ door.normal + door.plane[3])
 
 
-def push_bar_centre(door: Door, cub: Cuboid, grasp: np.ndarray) -> np.ndarray:
-    """Push bars are centred on the leaf: move the grasp point (3,) along the bar to the
-    middle between the two door edges, when both are found and that middle lies within
-    PUSH_BAR_CENTRE_AGREEMENT of the cluster's centre (a wrong edge moves it far off; the
-    cluster alone is off-centre by the unequal end housings or a housing out of view)."""
-    if door.left is None or door.right is None:
-        return grasp
-    mid = (door.left.point_at_height_of(grasp) + door.right.point_at_height_of(grasp)) / 2.0
+def push_bar_centre(door: Door, cub: Cuboid, grasp: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+    """Push bars are centred on the leaf, and on their end housings (the bar's middle is
+    halfway between the housings' middles, whatever their widths). Move the grasp point (3,)
+    along the bar to the middle between the door's two edges, when both are found and that
+    middle lies within PUSH_BAR_CENTRE_AGREEMENT of the cluster's centre (a wrong edge moves
+    it far off; the cluster alone is off-centre by the unequal end housings or a housing out
+    of view); then, when the handle points (N, 3) show both housings (housing_middle), to
+    that middle, or to the mean of the two middles when they agree within
+    PUSH_BAR_HOUSING_AGREEMENT (the edges' errors and the housings' are independent)."""
     a1 = cub.rotation[:, 0]
-    if abs((mid - cub.center) @ a1) > PUSH_BAR_CENTRE_AGREEMENT:
+    if door.left is not None and door.right is not None:
+        mid = (door.left.point_at_height_of(grasp) + door.right.point_at_height_of(grasp)) / 2.0
+        if abs((mid - cub.center) @ a1) <= PUSH_BAR_CENTRE_AGREEMENT:
+            grasp = grasp + ((mid - grasp) @ a1) * a1
+    housings = None if points is None else housing_middle(cub, points)
+    if housings is None:
         return grasp
-    return grasp + ((mid - grasp) @ a1) * a1
+    t = float((grasp - cub.center) @ a1)
+    target = 0.5 * (t + housings) if abs(housings - t) < PUSH_BAR_HOUSING_AGREEMENT else housings
+    return grasp + (target - t) * a1
+
+
+def housing_middle(cub: Cuboid, points: np.ndarray) -> float | None:
+    """Along the cuboid's axis 1 (m from its centre), the middle between the middles of a
+    push bar's two end housings seen in its points (N, 3), or None unless both are seen and
+    one is short enough for the hinge side's (under the latch housing's least width: two
+    long spans are the bar's own points taken for housings)."""
+    plus, minus = cluster_housings(cub, points)
+    if plus is None or minus is None or min(plus[1] - plus[0], minus[1] - minus[0]) >= LATCH_HOUSING_MIN:
+        return None
+    return 0.25 * (plus[0] + plus[1] + minus[0] + minus[1])

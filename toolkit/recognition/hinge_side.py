@@ -215,9 +215,12 @@ def lever_hinge(cuboid, points: np.ndarray, heights: np.ndarray) -> str | None:
     return _side_of(cuboid.rotation[:, 0] if n_lo > n_hi else -cuboid.rotation[:, 0])
 
 
-def push_bar_hinge_in_cluster(cuboid, points: np.ndarray) -> str:
-    """Hinge side from the end housings seen in the handle cluster (N, 3) alone: the
-    shorter one is at the hinge; with one housing, its width against LATCH_HOUSING_MIN."""
+def cluster_housings(cuboid, points: np.ndarray) -> tuple[tuple | None, tuple | None]:
+    """The end housings seen in the handle cluster (N, 3) of a push bar: ((first, last)
+    along the cuboid's axis 1, m) of the housing on its + and its - side, None where none is
+    measured. Housing points are those standing out of the bar's band across it (the bar's
+    spread in its middle fifth); their 5th-95th percentiles along the bar, robust to stray
+    points, give the housing's span; a span of MAX_HOUSING or more is not a housing."""
     x = cuboid.to_local(points)
     t, s = x[:, 0], x[:, 1]
     e1 = cuboid.extents[0]
@@ -225,15 +228,21 @@ def push_bar_hinge_in_cluster(cuboid, points: np.ndarray) -> str:
     s0 = np.median(s[mid]) if mid.any() else np.median(s)
     bar = np.percentile(np.abs(s[mid] - s0), 90) if mid.sum() > 5 else 0.0
     tall = np.abs(s - s0) > bar + 0.005
-    # Widths in metres, not point counts (the nearer housing has more pixels), robust to
-    # stray points.
-    def width(sel):
+
+    def span(sel):
         if np.count_nonzero(sel) < 10:
             return None
-        w = float(np.percentile(t[sel], 95) - np.percentile(t[sel], 5))
-        return w if w < MAX_HOUSING else None
+        lo, hi = float(np.percentile(t[sel], 5)), float(np.percentile(t[sel], 95))
+        return (lo, hi) if hi - lo < MAX_HOUSING else None
 
-    plus, minus = width(tall & (t > 0)), width(tall & (t < 0))
+    return span(tall & (t > 0)), span(tall & (t < 0))
+
+
+def push_bar_hinge_in_cluster(cuboid, points: np.ndarray) -> str:
+    """Hinge side from the end housings seen in the handle cluster (N, 3) alone: the
+    shorter one is at the hinge; with one housing, its width against LATCH_HOUSING_MIN."""
+    # Widths in metres, not point counts (the nearer housing has more pixels).
+    plus, minus = (None if h is None else h[1] - h[0] for h in cluster_housings(cuboid, points))
     if plus is not None and minus is not None:
         hinge_plus = plus < minus
     elif plus is not None or minus is not None:

@@ -94,7 +94,7 @@ class ParametersStage:
                                                          self._extents[nn], self._size_range)
         if label == "push_bar":
             for p in rules.values():
-                p.grasp_point = push_bar_centre(door, cub, p.grasp_point)
+                p.grasp_point = push_bar_centre(door, cub, p.grasp_point, obs.handle.points)
         chosen = rules.get(cfg.rule, paper)
         if label == "knob":
             for p in rules.values():
