@@ -40,16 +40,17 @@ def test_noise_excess_bound_holds_its_false_alarm_rate():
     assert 0.07 <= np.mean(hits) <= 0.35
 
 
-def stereo_like_door(handle: bool, seed: int = 0, z=2.0, sigma=0.014, width=5):
+def stereo_like_door(handle: bool, seed: int = 0, z=2.0, sigma=0.014, width=5, lever_size=(0.11, 0.018),
+                     proud=0.06):
     """A fronto-parallel leaf 2 m away on a wall 2 cm behind it, depth noise of σ `sigma` (m)
-    correlated over `width` px (a D4xx's matching window), optionally a lever 11 x 1.8 cm standing
-    6 cm proud (4.3 σ). Returns (cloud, the lever's pixel mask)."""
+    correlated over `width` px (a D4xx's matching window), optionally a lever `lever_size` (m, 11 x
+    1.8 cm) standing `proud` (m, 6 cm: 4.3 σ). Returns (cloud, the lever's pixel mask)."""
     rng = np.random.default_rng(seed)
     xn, yn = _rays()
     x, y = xn * z, yn * z
     leaf = np.abs(x - 0.05) <= 0.4
-    lever = handle & (x >= 0.15) & (x <= 0.26) & (np.abs(y - 0.1) <= 0.009)
-    depth = np.where(leaf, z - np.where(lever, 0.06, 0.0), z + 0.02)
+    lever = handle & (x >= 0.15) & (x <= 0.15 + lever_size[0]) & (np.abs(y - 0.1) <= lever_size[1] / 2)
+    depth = np.where(leaf, z - np.where(lever, proud, 0.0), z + 0.02)
     depth = depth + sigma * box_correlated_field(rng, (H, W), width)
     pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
     col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90]).reshape(-1, 3).astype(np.uint8)
@@ -179,3 +180,26 @@ def test_door_plane_is_level_under_noise_wider_than_the_ransac_threshold(seed):
     assert np.degrees(np.arccos(abs(door.normal[2]))) < 0.25
     sides = door.heights(np.array([[-0.35, 0.0, 2.0], [0.45, 0.0, 2.0]]))
     assert np.abs(sides).max() < 0.003
+
+
+def test_the_handle_is_the_candidate_standing_farthest_out_of_the_noise():
+    """A lever 8 x 1.5 cm standing 4.5 σ proud beside a larger piece of leaf, 10 x 7 cm, that only
+    just crosses the 2.5 σ noise floor (2.5-3 σ, scattered like the tail of the leaf's noise where
+    a tilted door plane lifts it): the stage takes the lever, not the larger piece. The scene is
+    otherwise noise-free, the noise model carrying the correlation width a D4xx's matcher leaves."""
+    z, sigma = 2.0, 0.014
+    cloud, lever = stereo_like_door(handle=True, seed=0, z=z, sigma=0.0, lever_size=(0.08, 0.015),
+                                    proud=4.5 * sigma)
+    xn, yn = _rays()
+    patch = (np.abs(xn * z + 0.15) <= 0.05) & (np.abs(yn * z + 0.2) <= 0.035)
+    rng = np.random.default_rng(7)
+    lift = sigma * (2.5 + 0.5 * rng.random((H, W)))
+    depth = np.where(patch, z - lift, cloud.points[:, 2].reshape(H, W))
+    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
+    cloud = PointCloud(pts, cloud.colors, pixels=np.arange(H * W), image_shape=(H, W))
+    assert np.count_nonzero(patch) > 3 * np.count_nonzero(lever)
+    noise = NOISE.with_correlation(5.0)
+    door = DoorDetector().detect(cloud, noise=noise)
+    found = HandleExtractor(min_cluster_size=20).extract(cloud, door, cloud.organized_images(), noise)
+    assert lever.reshape(-1)[found.pixels].mean() > 0.9
+    assert np.median(found.heights) == pytest.approx(4.5 * sigma, abs=0.01)

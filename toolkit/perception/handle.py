@@ -6,7 +6,8 @@ Camera optical frame throughout (x right, y down, z forward, metres).
    [min_height, max_height] and whose projection falls inside the door outline;
 2. StatisticalOutlierRemoval (PCL meanK / stddevMulThresh);
 3. Euclidean clusters (organised: image adjacency gated by the 3-D distance); the handle is
-   the largest one;
+   the largest one (organised scans with a known depth noise: the one standing farthest out
+   of it, by its noise excess);
 4. normals: organised pixel differences on the handle's image crop (PCA on k nearest
    neighbours for unorganised clouds), oriented toward the sensor.
 """
@@ -372,13 +373,17 @@ class HandleExtractor:
             clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        above = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
-        # The noise test is put to the candidates lazily, in _select's order: the first that
-        # passes every test is the handle, and those after it need not be measured.
+        above, excess = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
+        # Candidates are judged in _select's order: the first that passes every test is the
+        # handle. Where the noise test applies they are ranked by how far they stand out of the
+        # noise, not by size: a door plane tilted within RANSAC's inlier band lifts one side of
+        # the leaf a σ out of the noise, and its blobs join into pieces larger than the handle
+        # that barely cross the noise floor.
         if box is None:
             box = (slice(0, h), slice(0, w))
         runs_out = self._runs_out_test(height, valid, pts_img, door, noise, sides, box, pieces)
-        found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out)
+        found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out,
+                             rank=excess)
         if found is None:
             clusters = [rc for rc in clusters if above(rc)]
             if not clusters:
@@ -390,6 +395,8 @@ class HandleExtractor:
             for rr, cc in clusters:
                 if self._reaches_out(rr, cc, pts_img, (h, w)):
                     cut += self._trim_to_leaf(rr, cc, pts_img, height, door)
+            # Largest first here: the cut pieces are frame and casing, which stand well out of
+            # the noise, as a handle does.
             found = self._select(cut, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out)
         if found is None:
             raise NoHandleError("no handle: no cluster of handle points")
@@ -441,19 +448,21 @@ class HandleExtractor:
         return noise_excess_bound(width, self.noise_k, int(np.count_nonzero(valid)), self.noise_alpha)
 
     def _noise_test(self, pts_img, height, noise: NoiseModel | None, bound: float | None):
-        """keep((rows, cols)) -> bool: the cluster's noise_excess reaches bound (always True when
-        bound is None); each cluster is measured once however often it is asked about."""
-        seen: dict[int, tuple[np.ndarray, bool]] = {}
+        """(keep, excess): keep((rows, cols)) -> bool, the cluster's noise_excess reaches bound
+        (always True when bound is None); excess((rows, cols)) -> float, that noise_excess
+        (σ·pixels), or None instead of the function when bound is None. Each cluster is
+        measured once however often it is asked about."""
+        if bound is None:
+            return (lambda rc: True), None
+        seen: dict[int, tuple[np.ndarray, float]] = {}
 
-        def keep(rc) -> bool:
-            if bound is None:
-                return True
+        def excess(rc) -> float:
             hit = seen.get(id(rc[0]))
             if hit is None or hit[0] is not rc[0]:
-                hit = (rc[0], noise_excess(rc[0], rc[1], pts_img, height, noise, self.noise_k) >= bound)
+                hit = (rc[0], noise_excess(rc[0], rc[1], pts_img, height, noise, self.noise_k))
                 seen[id(rc[0])] = hit
             return hit[1]
-        return keep
+        return (lambda rc: excess(rc) >= bound), excess
 
     def raised_border(self, rr, cc, height, valid) -> float:
         """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
@@ -511,14 +520,19 @@ class HandleExtractor:
         return "inside" if inside else "outside"
 
     def _select(self, clusters, pts_img, door: Door, height=None, valid=None,
-                keep=None, regrow=None, runs_out=None) -> tuple[np.ndarray, np.ndarray] | None:
+                keep=None, regrow=None, runs_out=None, rank=None) -> tuple[np.ndarray, np.ndarray] | None:
         """The handle among candidate clusters ((rows, cols) in the window), or None.
         height, valid: the window's heights above the door (m) and finite-pixel mask, for
         the raised-border test (the costliest, so the last). keep: an optional further
         test keep((rows, cols)) -> bool (the noise test), asked before the raised border.
         regrow: _regrow's function, for the clusters failing the raised border alone.
-        runs_out: _runs_out_test's function, for clusters touching the window's open sides."""
-        clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
+        runs_out: _runs_out_test's function, for clusters touching the window's open sides.
+        rank: rank((rows, cols)) -> float, candidates are judged highest first (the noise
+        excess); None, or between equals: largest first."""
+        if rank is None:
+            clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
+        else:
+            clusters = sorted(clusters, key=lambda rc: (-rank(rc), -len(rc[0])))
         fallback = largest = None
         for rr, cc in clusters:
             verdict = self._judge(rr, cc, pts_img, door, height, valid, keep, runs_out)
@@ -532,8 +546,8 @@ class HandleExtractor:
             if verdict == "inside":
                 return rr, cc
             hh = door.heights(pts_img[rr, cc].astype(np.float64))
-            if largest is None:
-                largest = (rr, cc)  # clusters come largest first
+            if largest is None or len(rr) > len(largest[0]):
+                largest = (rr, cc)
             # Among those, prefer what has depth to it: a handle spans from its mounting to
             # its grip, a casing strip is a flat plateau.
             spread = float(np.percentile(hh, 95) - np.percentile(hh, 5))
