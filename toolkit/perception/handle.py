@@ -373,7 +373,7 @@ class HandleExtractor:
             clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        above, excess = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise))
+        above, excess = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise), (r, c, z, hr))
         # Candidates are judged in _select's order: the first that passes every test is the
         # handle. Where the noise test applies they are ranked by how far they stand out of the
         # noise, not by size: a door plane tilted within RANSAC's inlier band lifts one side of
@@ -447,19 +447,32 @@ class HandleExtractor:
             return None
         return noise_excess_bound(width, self.noise_k, int(np.count_nonzero(valid)), self.noise_alpha)
 
-    def _noise_test(self, pts_img, height, noise: NoiseModel | None, bound: float | None):
+    def _noise_test(self, pts_img, height, noise: NoiseModel | None, bound: float | None, band=None):
         """(keep, excess): keep((rows, cols)) -> bool, the cluster's noise_excess reaches bound
         (always True when bound is None); excess((rows, cols)) -> float, that noise_excess
-        (σ·pixels), or None instead of the function when bound is None. Each cluster is
-        measured once however often it is asked about."""
+        (σ·pixels), or None instead of the function when bound is None. band: (rows, cols, z,
+        heights) of the window's pixels in the height band, every pixel a cluster can hold:
+        their excess over the noise floor with the surface at 0 bounds a cluster's from above
+        (the surface is never below 0); a cluster whose upper bound is below `bound` is given
+        that bound instead of its measure (it fails keep either way, and ranks below every
+        cluster that passes). Each cluster is measured once however often it is asked about."""
         if bound is None:
             return (lambda rc: True), None
+        upper = None
+        if band is not None:
+            r, c, z, hr = band
+            upper = np.zeros(height.shape)
+            upper[r, c] = np.clip(hr / np.maximum(noise.sigma(z.astype(np.float64)), 1e-9) - self.noise_k, 0.0, None)
         seen: dict[int, tuple[np.ndarray, float]] = {}
 
         def excess(rc) -> float:
             hit = seen.get(id(rc[0]))
             if hit is None or hit[0] is not rc[0]:
-                hit = (rc[0], noise_excess(rc[0], rc[1], pts_img, height, noise, self.noise_k))
+                most = None if upper is None else float(upper[rc].sum())
+                if most is not None and most < bound:
+                    hit = (rc[0], most)
+                else:
+                    hit = (rc[0], noise_excess(rc[0], rc[1], pts_img, height, noise, self.noise_k))
                 seen[id(rc[0])] = hit
             return hit[1]
         return (lambda rc: excess(rc) >= bound), excess
