@@ -14,6 +14,7 @@ Camera optical frame throughout (x right, y down, z forward, metres).
 from __future__ import annotations
 
 import functools
+import heapq
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,21 @@ def _pieces(mask: np.ndarray, valid: np.ndarray) -> np.ndarray:
     pieces, _ = ndimage.label(mask | (_grow8(mask) & ~valid), structure=np.ones((3, 3), bool))
     pieces[~mask] = 0
     return pieces
+
+
+def _best_first(items: list, measure, most):
+    """The items in decreasing measure(item), largest first between equals (items: (rows, cols)
+    clusters), measuring only as many as it takes: most(item) >= measure(item) is a cheaper upper
+    bound, and an item is given out once its measure reaches every unmeasured item's bound."""
+    bounds = sorted(((most(it), len(it[0]), i) for i, it in enumerate(items)), reverse=True)
+    measured: list[tuple[float, int, int]] = []
+    j = 0
+    while j < len(bounds) or measured:
+        while j < len(bounds) and (not measured or -measured[0][0] < bounds[j][0]):
+            i = bounds[j][2]
+            heapq.heappush(measured, (-measure(items[i]), -len(items[i][0]), i))
+            j += 1
+        yield items[heapq.heappop(measured)[2]]
 
 
 class NoHandleError(DoorkitError):
@@ -373,7 +389,7 @@ class HandleExtractor:
             clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        above, excess = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise), (r, c, z, hr))
+        above, rank = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise), (r, c, z, hr))
         # Candidates are judged in _select's order: the first that passes every test is the
         # handle. Where the noise test applies they are ranked by how far they stand out of the
         # noise, not by size: a door plane tilted within RANSAC's inlier band lifts one side of
@@ -383,7 +399,7 @@ class HandleExtractor:
             box = (slice(0, h), slice(0, w))
         runs_out = self._runs_out_test(height, valid, pts_img, door, noise, sides, box, pieces)
         found = self._select(clusters, pts_img, door, height, valid, keep=above, regrow=regrow, runs_out=runs_out,
-                             rank=excess)
+                             rank=rank)
         if found is None:
             clusters = [rc for rc in clusters if above(rc)]
             if not clusters:
@@ -448,14 +464,15 @@ class HandleExtractor:
         return noise_excess_bound(width, self.noise_k, int(np.count_nonzero(valid)), self.noise_alpha)
 
     def _noise_test(self, pts_img, height, noise: NoiseModel | None, bound: float | None, band=None):
-        """(keep, excess): keep((rows, cols)) -> bool, the cluster's noise_excess reaches bound
-        (always True when bound is None); excess((rows, cols)) -> float, that noise_excess
-        (σ·pixels), or None instead of the function when bound is None. band: (rows, cols, z,
-        heights) of the window's pixels in the height band, every pixel a cluster can hold:
-        their excess over the noise floor with the surface at 0 bounds a cluster's from above
-        (the surface is never below 0); a cluster whose upper bound is below `bound` is given
-        that bound instead of its measure (it fails keep either way, and ranks below every
-        cluster that passes). Each cluster is measured once however often it is asked about."""
+        """(keep, rank): keep((rows, cols)) -> bool, the cluster's noise_excess reaches bound
+        (always True when bound is None); rank: (excess, most), excess((rows, cols)) -> float,
+        that noise_excess (σ·pixels), and most((rows, cols)) -> float, an upper bound on it,
+        cheaper (None instead of the pair when bound is None). band: (rows, cols, z, heights) of
+        the window's pixels in the height band, every pixel a cluster can hold: their excess
+        over the noise floor with the surface at 0 bounds a cluster's from above (the surface is
+        never below 0); a cluster whose upper bound is below `bound` is given that bound instead
+        of its measure (it fails keep either way, and ranks below every cluster that passes).
+        Each cluster is measured once however often it is asked about."""
         if bound is None:
             return (lambda rc: True), None
         upper = None
@@ -468,14 +485,17 @@ class HandleExtractor:
         def excess(rc) -> float:
             hit = seen.get(id(rc[0]))
             if hit is None or hit[0] is not rc[0]:
-                most = None if upper is None else float(upper[rc].sum())
-                if most is not None and most < bound:
-                    hit = (rc[0], most)
+                bounded = None if upper is None else most(rc)
+                if bounded is not None and bounded < bound:
+                    hit = (rc[0], bounded)
                 else:
                     hit = (rc[0], noise_excess(rc[0], rc[1], pts_img, height, noise, self.noise_k))
                 seen[id(rc[0])] = hit
             return hit[1]
-        return (lambda rc: excess(rc) >= bound), excess
+
+        def most(rc) -> float:
+            return float(upper[rc].sum()) if upper is not None else excess(rc)
+        return (lambda rc: excess(rc) >= bound), (excess, most)
 
     def raised_border(self, rr, cc, height, valid) -> float:
         """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
@@ -540,14 +560,14 @@ class HandleExtractor:
         test keep((rows, cols)) -> bool (the noise test), asked before the raised border.
         regrow: _regrow's function, for the clusters failing the raised border alone.
         runs_out: _runs_out_test's function, for clusters touching the window's open sides.
-        rank: rank((rows, cols)) -> float, candidates are judged highest first (the noise
-        excess); None, or between equals: largest first."""
+        rank: (measure, most) of _noise_test, candidates are judged highest measure first (the
+        noise excess; _best_first); None: largest first."""
         if rank is None:
-            clusters = sorted(clusters, key=lambda rc: -len(rc[0]))
+            order = sorted(clusters, key=lambda rc: -len(rc[0]))
         else:
-            clusters = sorted(clusters, key=lambda rc: (-rank(rc), -len(rc[0])))
+            order = _best_first(clusters, *rank)
         fallback = largest = None
-        for rr, cc in clusters:
+        for rr, cc in order:
             verdict = self._judge(rr, cc, pts_img, door, height, valid, keep, runs_out)
             if verdict == "border" and regrow is not None:
                 grown = regrow((rr, cc))
