@@ -62,11 +62,11 @@ def _pieces(mask: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return pieces
 
 
-def _best_first(items: list, measure, most):
+def _best_first(items: list, measure, most_of):
     """The items in decreasing measure(item), largest first between equals (items: (rows, cols)
-    clusters), measuring only as many as it takes: most(item) >= measure(item) is a cheaper upper
-    bound, and an item is given out once its measure reaches every unmeasured item's bound."""
-    bounds = sorted(((most(it), len(it[0]), i) for i, it in enumerate(items)), reverse=True)
+    clusters), measuring only as many as it takes: most_of(items) -> (N,), upper bounds on their
+    measures, cheaper; an item is given out once its measure reaches every unmeasured item's bound."""
+    bounds = sorted(zip(most_of(items).tolist(), (len(it[0]) for it in items), range(len(items))), reverse=True)
     measured: list[tuple[float, int, int]] = []
     j = 0
     while j < len(bounds) or measured:
@@ -389,7 +389,8 @@ class HandleExtractor:
             clusters += self._split_piece(pts_img, sl, mask, int(sizes[lab]))
         if not clusters:
             raise NoHandleError("no handle: nothing stands out of the door plane")
-        above, rank = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise), (r, c, z, hr))
+        above, rank = self._noise_test(pts_img, height, noise, self._noise_bound(pts_img, valid, noise),
+                                        (r[~low], c[~low], z[~low], hr[~low]))
         # Candidates are judged in _select's order: the first that passes every test is the
         # handle. Where the noise test applies they are ranked by how far they stand out of the
         # noise, not by size: a door plane tilted within RANSAC's inlier band lifts one side of
@@ -465,14 +466,15 @@ class HandleExtractor:
 
     def _noise_test(self, pts_img, height, noise: NoiseModel | None, bound: float | None, band=None):
         """(keep, rank): keep((rows, cols)) -> bool, the cluster's noise_excess reaches bound
-        (always True when bound is None); rank: (excess, most), excess((rows, cols)) -> float,
-        that noise_excess (σ·pixels), and most((rows, cols)) -> float, an upper bound on it,
-        cheaper (None instead of the pair when bound is None). band: (rows, cols, z, heights) of
-        the window's pixels in the height band, every pixel a cluster can hold: their excess
-        over the noise floor with the surface at 0 bounds a cluster's from above (the surface is
-        never below 0); a cluster whose upper bound is below `bound` is given that bound instead
-        of its measure (it fails keep either way, and ranks below every cluster that passes).
-        Each cluster is measured once however often it is asked about."""
+        (always True when bound is None); rank: (excess, most_of), excess((rows, cols)) -> float,
+        that noise_excess (σ·pixels), and most_of(clusters) -> (N,) float, cheaper upper bounds
+        on the excesses of a list of clusters (None instead of the pair when bound is None).
+        band: (rows, cols, z, heights) of the window's pixels in the height band above the noise
+        floor, the only pixels of a cluster with an excess (those a cluster is regrown over lie
+        below it): their excess with the surface at 0 bounds a cluster's from above (the surface
+        is never below 0). A cluster whose upper bound is below `bound` is given that bound
+        instead of its measure: it fails keep either way, and ranks below every cluster that
+        passes. Each cluster is measured once however often it is asked about."""
         if bound is None:
             return (lambda rc: True), None
         upper = None
@@ -495,7 +497,15 @@ class HandleExtractor:
 
         def most(rc) -> float:
             return float(upper[rc].sum()) if upper is not None else excess(rc)
-        return (lambda rc: excess(rc) >= bound), (excess, most)
+
+        def most_of(clusters) -> np.ndarray:
+            if upper is None or not clusters:
+                return np.array([excess(rc) for rc in clusters])
+            sizes = np.array([len(rr) for rr, _ in clusters])
+            rows = np.concatenate([rr for rr, _ in clusters])
+            cols = np.concatenate([cc for _, cc in clusters])
+            return np.add.reduceat(upper[rows, cols], np.concatenate([[0], np.cumsum(sizes)[:-1]]))
+        return (lambda rc: excess(rc) >= bound), (excess, most_of)
 
     def raised_border(self, rr, cc, height, valid) -> float:
         """Share of the pixels bordering a piece (rows rr, cols cc of the window; 2 px
@@ -560,7 +570,7 @@ class HandleExtractor:
         test keep((rows, cols)) -> bool (the noise test), asked before the raised border.
         regrow: _regrow's function, for the clusters failing the raised border alone.
         runs_out: _runs_out_test's function, for clusters touching the window's open sides.
-        rank: (measure, most) of _noise_test, candidates are judged highest measure first (the
+        rank: (measure, most_of) of _noise_test, candidates are judged highest measure first (the
         noise excess; _best_first); None: largest first."""
         if rank is None:
             order = sorted(clusters, key=lambda rc: -len(rc[0]))
