@@ -190,7 +190,9 @@ def release_params(ctx: Mapping[str, Any], tcp, door_angle: float) -> dict[str, 
 
 def push_arc(ctx: Mapping[str, Any], start: float, contact, orientation, base_pose) -> dict[str, Any]:
     """The hand's arc from door angle `start` to passable; the base keeps its horizontal
-    offset from the hand (and its heading) so that the arm's reach stays the same."""
+    offset from the hand (and its heading) so that the arm's reach stays the same.
+    wall_normal: the closed door's normal toward the robot, in front of which the wall and
+    the frame lie (a plan that opens wide from closed has no approach to take it from)."""
     pos, rot, r = arcs.door_swing_arc(ctx["hinge_axis_point"], ctx["open_axis"], contact,
                                       start, ctx["passable_angle"], ctx["config"]["waypoints"],
                                       orientation)
@@ -201,7 +203,8 @@ def push_arc(ctx: Mapping[str, Any], start: float, contact, orientation, base_po
     base = np.column_stack([x + shift[:, 0], y + shift[:, 1], np.full(len(pos), yaw)])
     return jsonable({"axis_point": ctx["hinge_axis_point"], "axis": ctx["open_axis"],
                      "start_angle": start, "end_angle": ctx["passable_angle"], "radius": r,
-                     "waypoints": pos, "orientations": rot, "base_waypoints": base})
+                     "waypoints": pos, "orientations": rot, "base_waypoints": base,
+                     "wall_normal": ctx["normal"]})
 
 
 def front_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:

@@ -115,11 +115,15 @@ class SkillContext:
 
     def wall_normal(self) -> np.ndarray | None:
         """World horizontal unit normal of the closed door (toward the robot), from the
-        plan's approach to the handle, or None."""
-        pre = self.step("pre_grasp")
-        if pre is None or "approach" not in pre.params:
+        plan's approach to the handle or, in a plan that pushes the door open from closed
+        without one, from its push; None without either."""
+        pre, push = self.step("pre_grasp"), self.step("push")
+        if pre is not None and "approach" in pre.params:
+            n = -self.world_R(np.eye(3)) @ np.asarray(pre.params["approach"], float)
+        elif push is not None and "wall_normal" in push.params:
+            n = self.world_R(np.eye(3)) @ np.asarray(push.params["wall_normal"], float)
+        else:
             return None
-        n = -self.world_R(np.eye(3)) @ np.asarray(pre.params["approach"], float)
         n[2] = 0.0
         return n / np.linalg.norm(n)
 
