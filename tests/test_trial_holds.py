@@ -273,3 +273,23 @@ def test_a_lever_whose_door_gives_to_the_test_pull_is_not_taken_back():
         [e["message"] for e in r.events[:first + 1]]
     assert tests[0]["gave"] and tests[0]["handle_moved"] >= 0.5 * tests[0]["moved"], tests[0]["message"]
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_push_door_pushed_open_from_closed_keeps_the_base_off_the_wall():
+    """A bar on a push door, its leaf pushed open by the palm from closed: with no approach
+    to the handle in the plan the push had no wall to hold the base in front of, and the base
+    followed the hand into the doorway, met the frame (over 1.5 kN) and, springing free, drove
+    the fingers into the leaf (240 N held). Held in front of the closed door's plane, it does
+    neither."""
+    from toolkit.trials.execute import WALL_CLEARANCE
+    spec = _spec("s000175")
+    assert spec.handle["type"] == "pull_handle" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    assert r.plan_steps == ["reposition", "push"], r.plan_steps
+    iy = r.robot_joint_names.index("base_y")
+    ys = [s.q[iy] for s in _samples_in(r, "push")]
+    # The wall face at y = 0, the leaf `recess` behind it, the robot at y < 0.
+    assert ys and max(ys) <= spec.door["recess"] - WALL_CLEARANCE + 0.03, max(ys)
+    assert r.max_finger_force_sustained <= 0.5 * gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)

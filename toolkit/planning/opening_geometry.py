@@ -209,7 +209,9 @@ def push_arc(ctx: Mapping[str, Any], start: float, contact, orientation, base_po
 
 def front_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:
     """Push door ajar at a0 (rad): the palm on the front face below the handle and in from
-    the latch jamb (a push bar: below the bar), the base facing the leaf; (reposition, push)."""
+    the latch jamb (a push bar: below the bar), the base facing the leaf; (reposition, push).
+    The push carries the latch edge's distance from the hinge axis (edge_radius), where the
+    jamb the arm reaches past into the doorway begins."""
     cfg, up, n = ctx["config"], _a(ctx["up"]), _a(ctx["normal"])
     Rd = door_rotation(ctx, a0)
     inset = 0.0 if ctx["type"] == "push_bar" else cfg["push_contact_inset"]
@@ -223,7 +225,7 @@ def front_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:
     T = base_pose_facing(contact, -facing, ctx["base_z"], cfg["base_distance"], up)
     return (jsonable({"placement": "push_front", "contact": "front_face", "tcp_position": contact,
                       "tcp_orientation": R, **base_params(T)}),
-            push_arc(ctx, a0, contact, R, T))
+            {**push_arc(ctx, a0, contact, R, T), "edge_radius": ctx["edge_radius"]})
 
 
 def behind_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:

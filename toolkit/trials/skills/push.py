@@ -18,6 +18,15 @@ WALL_CLEARANCE = 0.45
 DIRECT_BASE_SHIFT = 0.5  # m
 PUSH_SLIDE_STEP, PUSH_SLIDE_MAX = 0.08, 0.32  # m along the leaf toward the hinge
 PUSH_MIN_RADIUS = 0.30  # m from the hinge: nearer, the push needs too much force
+# m: the arm's axis (link origin to link origin) kept this far from the latch jamb, a link's
+# radius and a margin: reaching through the doorway from a base beside it, the elbow
+# otherwise swings out across the jamb and pins the robot on the frame.
+JAMB_CLEARANCE = 0.10
+# m: how far in front of the hinge axis the frame's face may lie (the leaf's thickness and
+# recess) and a link's radius beyond it.
+JAMB_DEPTH = 0.20
+JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kept off the jamb
+ARM_AXIS = ("iiwa_link_3", "iiwa_link_4", "iiwa_link_5", "iiwa_link_6", "iiwa_link_7", "sdh_palm")
 
 
 class Reposition(Skill):
@@ -80,24 +89,53 @@ class Reposition(Skill):
         return True
 
 
-def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float) -> np.ndarray | None:
+def clear_of_jamb(robot, q, jamb) -> bool:
+    """Whether the arm's axis at q stays JAMB_CLEARANCE (m) inside the doorway wherever it
+    comes within JAMB_DEPTH of the wall plane or passes it. jamb: (hinge axis point, wall
+    normal toward the robot, horizontal unit from the hinge toward the latch, the latch
+    edge's distance from the hinge axis), world."""
+    hinge, n, to_latch, edge = jamb
+    poses = robot.fk(q)
+    ends = np.array([poses[link][:3, 3] for link in ARM_AXIS])
+    w = np.linspace(0.0, 1.0, 5)[:, None, None]
+    pts = ((1 - w) * ends[:-1] + w * ends[1:]).reshape(-1, 3)
+    depth = (np.asarray(hinge) - pts) @ n
+    across = (pts - np.asarray(hinge)) @ to_latch
+    return not np.any((depth > -JAMB_DEPTH) & (across > edge - JAMB_CLEARANCE))
+
+
+def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=None) -> np.ndarray | None:
     """Whole-body IK for a push waypoint with the base at least `floor` (m) in front of
-    the closed door's plane (see Push), or None."""
+    the closed door's plane (see Push) and, given the latch jamb (`clear_of_jamb`), the arm
+    clear of it where a base so placed allows; None without a solution."""
     robot = ctx.robot
     bq = robot.base_q
     if n is None:
         q, ok, _ = robot.solve_ik(T, seed, base_weight=2.0, restarts=4)
         return q if ok else None
+    found = []
+
+    def fits(q, ok) -> bool:
+        if not ok or wall_clearance(q[bq], plane, n) < floor - 0.02:
+            return False
+        found.append(q)
+        return jamb is None or clear_of_jamb(robot, q, jamb)
+
     q, ok, _ = robot.solve_ik(T, seed, base_weight=2.0, restarts=2)
-    if ok and wall_clearance(q[bq], plane, n) >= floor - 0.02:
+    if fits(q, ok):
         return q
-    for b in push_base_candidates(q_prev[bq], seed[bq], plane, n, floor):
+    bases = push_base_candidates(q_prev[bq], seed[bq], plane, n, floor)
+    if jamb is not None:
+        # Farther along the wall toward the hinge, the arm reaches through the doorway straight.
+        bases += push_base_candidates(q_prev[bq], seed[bq], plane, n, floor, slide=JAMB_SLIDE)[2:4]
+    for b in bases:
         s0 = q_prev.copy()
         s0[bq] = b
         q, ok, _ = robot.solve_ik(T, s0, base_weight=1e4, restarts=0, max_iterations=60)
-        if ok and wall_clearance(q[bq], plane, n) >= floor - 0.02:
+        if fits(q, ok):
             return q
-    return None
+    # No base in front of the wall keeps the arm off the jamb: the first that reaches.
+    return found[0] if found else None
 
 
 class Push(Skill):
@@ -121,6 +159,7 @@ class Push(Skill):
         k = ctx.world_R(p["axis"])
         # A base that the reposition left nearer than WALL_CLEARANCE is not pulled back.
         floor = WALL_CLEARANCE if n is None else min(WALL_CLEARANCE, wall_clearance(b0, plane, n))
+        jamb = self._jamb(ctx, p, poses[0], n, plane)
         qs, q, inset = [], ctrl.q_cmd.copy(), 0.0
         for i, T in enumerate(poses):
             seed = q.copy()
@@ -134,7 +173,7 @@ class Push(Skill):
             while qi is None and inset <= PUSH_SLIDE_MAX + 1e-9 and (inset == 0 or r - inset > PUSH_MIN_RADIUS):
                 Ti = T.copy()
                 Ti[:3, 3] = T[:3, 3] + inset * to_hinge / r
-                qi = _push_ik(ctx, Ti, seed, q, n, plane, floor)
+                qi = _push_ik(ctx, Ti, seed, q, n, plane, floor, jamb)
                 if qi is None:
                     inset += PUSH_SLIDE_STEP
             if qi is None:
@@ -154,3 +193,14 @@ class Push(Skill):
         back[:3, 3] = T[:3, 3] - 0.10 * T[:3, 2]
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="retreat"))
         ctx.log("release", "hand backed off the leaf")
+
+    @staticmethod
+    def _jamb(ctx: SkillContext, p, T0: np.ndarray, n, plane):
+        """The latch jamb for `clear_of_jamb` from the plan's latch edge (None without it or
+        the wall): the hand's first contact lies on the leaf between the hinge and the latch."""
+        if n is None or "edge_radius" not in p:
+            return None
+        along = np.array([-n[1], n[0], 0.0])
+        if np.dot(T0[:3, 3] - plane, along) < 0:
+            along = -along
+        return plane, n, along, float(p["edge_radius"])
