@@ -1,4 +1,4 @@
-"""The palm push's rule for the latch jamb (`clear_of_jamb`) on the robot's own kinematics:
+"""The palm push's rule for the latch jamb (`jamb_margin`) on the robot's own kinematics:
 a wall plane and a jamb placed about the arm of a robot at rest, in the ready pose."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pybullet as pb
 import pytest
 
 from toolkit.robot.kinematics import Robot
-from toolkit.trials.skills.push import ARM_AXIS, JAMB_CLEARANCE, JAMB_DEPTH, clear_of_jamb
+from toolkit.trials.skills.push import ARM_AXIS, JAMB_CLEARANCE, JAMB_DEPTH, jamb_margin
 
 
 @pytest.fixture(scope="module")
@@ -29,16 +29,19 @@ def _jamb(wall_x: float, latch_y: float, edge: float):
     return np.array([wall_x, latch_y - edge, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), edge
 
 
-def test_an_arm_reaching_across_the_jamb_is_not_clear(arm):
+def test_an_arm_reaching_across_the_jamb_has_no_margin(arm):
     r, q, pts = arm
-    # The wall through the elbow, the jamb 5 cm to the hinge side of it: the elbow lies on it.
+    # The wall through the elbow, the jamb 5 cm to the hinge side of it: the elbow is 5 cm or
+    # more past it.
     elbow = pts[ARM_AXIS.index("iiwa_link_4")]
-    assert not clear_of_jamb(r, q, _jamb(elbow[0], elbow[1] - 0.05, 0.8))
+    assert jamb_margin(r, q, _jamb(elbow[0], elbow[1] - 0.05, 0.8)) <= -0.05 + 1e-9
 
 
 def test_an_arm_inside_the_doorway_or_in_front_of_the_wall_is_clear(arm):
     r, q, pts = arm
-    # The jamb a clearance and 5 cm beyond the arm's farthest point toward the latch.
-    assert clear_of_jamb(r, q, _jamb(pts[:, 0].mean(), pts[:, 1].max() + JAMB_CLEARANCE + 0.05, 0.8))
+    # The wall through the arm's middle, the jamb a clearance and 5 cm beyond its farthest
+    # point toward the latch.
+    m = jamb_margin(r, q, _jamb(pts[:, 0].mean(), pts[:, 1].max() + JAMB_CLEARANCE + 0.05, 0.8))
+    assert m == pytest.approx(JAMB_CLEARANCE + 0.05, abs=1e-9)
     # The jamb on the arm, but the wall 5 cm beyond the band in front of it that counts.
-    assert clear_of_jamb(r, q, _jamb(pts[:, 0].max() + JAMB_DEPTH + 0.05, pts[:, 1].mean(), 0.8))
+    assert jamb_margin(r, q, _jamb(pts[:, 0].max() + JAMB_DEPTH + 0.05, pts[:, 1].mean(), 0.8)) == np.inf

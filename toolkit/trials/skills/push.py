@@ -3,6 +3,8 @@ or beside the edge with the hand behind it) and push (round the hinge to passabl
 held in front of the wall). Frames world, metres, radians, seconds."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from toolkit.planning import arcs
@@ -18,10 +20,11 @@ WALL_CLEARANCE = 0.45
 DIRECT_BASE_SHIFT = 0.5  # m
 PUSH_SLIDE_STEP, PUSH_SLIDE_MAX = 0.08, 0.32  # m along the leaf toward the hinge
 PUSH_MIN_RADIUS = 0.30  # m from the hinge: nearer, the push needs too much force
-# m: the arm's axis (link origin to link origin) kept this far from the latch jamb, a link's
-# radius and a margin: reaching through the doorway from a base beside it, the elbow
-# otherwise swings out across the jamb and pins the robot on the frame.
-JAMB_CLEARANCE = 0.10
+# m: the arm's axis (link origin to link origin) kept this far inside the latch jamb: the
+# joint housings stand out of it by more than a link's radius (the elbow met the jamb 11 cm
+# from its axis). Reaching through the doorway from a base beside it, the elbow otherwise
+# swings out across the jamb and pins the robot on the frame.
+JAMB_CLEARANCE = 0.15
 # m: how far in front of the hinge axis the frame's face may lie (the leaf's thickness and
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
@@ -89,25 +92,26 @@ class Reposition(Skill):
         return True
 
 
-def clear_of_jamb(robot, q, jamb) -> bool:
-    """Whether the arm's axis at q stays JAMB_CLEARANCE (m) inside the doorway wherever it
-    comes within JAMB_DEPTH of the wall plane or passes it. jamb: (hinge axis point, wall
-    normal toward the robot, horizontal unit from the hinge toward the latch, the latch
-    edge's distance from the hinge axis), world."""
+def jamb_margin(robot, q, jamb) -> float:
+    """How far (m) the arm's axis at q stays inside the doorway from the latch jamb wherever
+    it comes within JAMB_DEPTH of the wall plane or passes it (inf where it does neither).
+    jamb: (hinge axis point, wall normal toward the robot, horizontal unit from the hinge
+    toward the latch, the latch edge's distance from the hinge axis), world."""
     hinge, n, to_latch, edge = jamb
     poses = robot.fk(q)
     ends = np.array([poses[link][:3, 3] for link in ARM_AXIS])
     w = np.linspace(0.0, 1.0, 5)[:, None, None]
     pts = ((1 - w) * ends[:-1] + w * ends[1:]).reshape(-1, 3)
-    depth = (np.asarray(hinge) - pts) @ n
-    across = (pts - np.asarray(hinge)) @ to_latch
-    return not np.any((depth > -JAMB_DEPTH) & (across > edge - JAMB_CLEARANCE))
+    near = (np.asarray(hinge) - pts) @ n > -JAMB_DEPTH
+    across = (pts[near] - np.asarray(hinge)) @ to_latch
+    return float(edge - across.max()) if len(across) else math.inf
 
 
 def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=None) -> np.ndarray | None:
     """Whole-body IK for a push waypoint with the base at least `floor` (m) in front of
-    the closed door's plane (see Push) and, given the latch jamb (`clear_of_jamb`), the arm
-    clear of it where a base so placed allows; None without a solution."""
+    the closed door's plane (see Push) and, given the latch jamb (`jamb_margin`), the arm
+    JAMB_CLEARANCE inside it, or failing that as far inside as a base so placed allows;
+    None without a solution."""
     robot = ctx.robot
     bq = robot.base_q
     if n is None:
@@ -118,8 +122,9 @@ def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=No
     def fits(q, ok) -> bool:
         if not ok or wall_clearance(q[bq], plane, n) < floor - 0.02:
             return False
-        found.append(q)
-        return jamb is None or clear_of_jamb(robot, q, jamb)
+        margin = math.inf if jamb is None else jamb_margin(robot, q, jamb)
+        found.append((margin, q))
+        return margin >= JAMB_CLEARANCE
 
     q, ok, _ = robot.solve_ik(T, seed, base_weight=2.0, restarts=2)
     if fits(q, ok):
@@ -134,8 +139,12 @@ def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=No
         q, ok, _ = robot.solve_ik(T, s0, base_weight=1e4, restarts=0, max_iterations=60)
         if fits(q, ok):
             return q
-    # No base in front of the wall keeps the arm off the jamb: the first that reaches.
-    return found[0] if found else None
+    if not found:
+        return None
+    margin, q = max(found, key=lambda f: f[0])
+    ctx.log("push", f"the arm passes {margin * 100:.0f} cm inside the latch jamb: no base in front of the "
+                    f"wall keeps it {JAMB_CLEARANCE * 100:.0f} cm inside")
+    return q
 
 
 class Push(Skill):
@@ -196,7 +205,7 @@ class Push(Skill):
 
     @staticmethod
     def _jamb(ctx: SkillContext, p, T0: np.ndarray, n, plane):
-        """The latch jamb for `clear_of_jamb` from the plan's latch edge (None without it or
+        """The latch jamb for `jamb_margin` from the plan's latch edge (None without it or
         the wall): the hand's first contact lies on the leaf between the hinge and the latch."""
         if n is None or "edge_radius" not in p:
             return None
