@@ -24,7 +24,7 @@ PUSH_MIN_RADIUS = 0.30  # m from the hinge: nearer, the push needs too much forc
 # joint housings stand out of it by more than a link's radius (the elbow met the jamb 11 cm
 # from its axis). Reaching through the doorway from a base beside it, the elbow otherwise
 # swings out across the jamb and pins the robot on the frame.
-JAMB_CLEARANCE = 0.15
+JAMB_CLEARANCE = 0.12
 # m: how far in front of the hinge axis the frame's face may lie (the leaf's thickness and
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
