@@ -131,7 +131,8 @@ def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=No
         return q
     bases = push_base_candidates(q_prev[bq], seed[bq], plane, n, floor)
     if jamb is not None:
-        # Farther along the wall toward the hinge, the arm reaches through the doorway straight.
+        # Farther along the wall either way: toward the hinge, the arm reaches through the
+        # doorway straight.
         bases += push_base_candidates(q_prev[bq], seed[bq], plane, n, floor, slide=JAMB_SLIDE)[2:4]
     for b in bases:
         s0 = q_prev.copy()
@@ -168,7 +169,7 @@ class Push(Skill):
         k = ctx.world_R(p["axis"])
         # A base that the reposition left nearer than WALL_CLEARANCE is not pulled back.
         floor = WALL_CLEARANCE if n is None else min(WALL_CLEARANCE, wall_clearance(b0, plane, n))
-        jamb = self._jamb(ctx, p, poses[0], n, plane)
+        jamb = self._jamb(p, poses[0], n, plane)
         qs, q, inset = [], ctrl.q_cmd.copy(), 0.0
         for i, T in enumerate(poses):
             seed = q.copy()
@@ -204,7 +205,7 @@ class Push(Skill):
         ctx.log("release", "hand backed off the leaf")
 
     @staticmethod
-    def _jamb(ctx: SkillContext, p, T0: np.ndarray, n, plane):
+    def _jamb(p, T0: np.ndarray, n, plane):
         """The latch jamb for `jamb_margin` from the plan's latch edge (None without it or
         the wall): the hand's first contact lies on the leaf between the hinge and the latch."""
         if n is None or "edge_radius" not in p:
