@@ -190,7 +190,9 @@ def release_params(ctx: Mapping[str, Any], tcp, door_angle: float) -> dict[str, 
 
 def push_arc(ctx: Mapping[str, Any], start: float, contact, orientation, base_pose) -> dict[str, Any]:
     """The hand's arc from door angle `start` to passable; the base keeps its horizontal
-    offset from the hand (and its heading) so that the arm's reach stays the same."""
+    offset from the hand (and its heading) so that the arm's reach stays the same.
+    wall_normal: the closed door's normal toward the robot, in front of which the wall and
+    the frame lie (a plan that opens wide from closed has no approach to take it from)."""
     pos, rot, r = arcs.door_swing_arc(ctx["hinge_axis_point"], ctx["open_axis"], contact,
                                       start, ctx["passable_angle"], ctx["config"]["waypoints"],
                                       orientation)
@@ -201,12 +203,15 @@ def push_arc(ctx: Mapping[str, Any], start: float, contact, orientation, base_po
     base = np.column_stack([x + shift[:, 0], y + shift[:, 1], np.full(len(pos), yaw)])
     return jsonable({"axis_point": ctx["hinge_axis_point"], "axis": ctx["open_axis"],
                      "start_angle": start, "end_angle": ctx["passable_angle"], "radius": r,
-                     "waypoints": pos, "orientations": rot, "base_waypoints": base})
+                     "waypoints": pos, "orientations": rot, "base_waypoints": base,
+                     "wall_normal": ctx["normal"]})
 
 
 def front_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:
     """Push door ajar at a0 (rad): the palm on the front face below the handle and in from
-    the latch jamb (a push bar: below the bar), the base facing the leaf; (reposition, push)."""
+    the latch jamb (a push bar: below the bar), the base facing the leaf; (reposition, push).
+    The push carries the latch edge's distance from the hinge axis (edge_radius), where the
+    jamb the arm reaches past into the doorway begins."""
     cfg, up, n = ctx["config"], _a(ctx["up"]), _a(ctx["normal"])
     Rd = door_rotation(ctx, a0)
     inset = 0.0 if ctx["type"] == "push_bar" else cfg["push_contact_inset"]
@@ -220,7 +225,7 @@ def front_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:
     T = base_pose_facing(contact, -facing, ctx["base_z"], cfg["base_distance"], up)
     return (jsonable({"placement": "push_front", "contact": "front_face", "tcp_position": contact,
                       "tcp_orientation": R, **base_params(T)}),
-            push_arc(ctx, a0, contact, R, T))
+            {**push_arc(ctx, a0, contact, R, T), "edge_radius": ctx["edge_radius"]})
 
 
 def behind_push(ctx: Mapping[str, Any], a0: float) -> tuple[dict, dict]:
