@@ -82,4 +82,5 @@ parameters:
   front_percentile: 90.0       # the handle box's front face at this percentile of the standoff (noise-robust)
   template_neighbors: 6
   template_size_quantile: 0.05 # knobs beyond the library's sizes (this quantile to 1 - it) scale the templates' depths
+  lever_hub: false             # a lever's hub at the entries' distance from its root end, not their fraction of its length
   offsets: {}

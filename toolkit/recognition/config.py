@@ -83,6 +83,11 @@ class ParametersConfig(StrictModel):
     # quantile and its complement) has its templates' depths scaled by its size beyond that
     # range: offsets in metres learnt on smaller knobs put a larger one's centre too proud.
     template_size_quantile: float = Field(0.05, ge=0.0, lt=0.5)
+    # A lever's hub kept at each entry's distance in metres from the grip's root end (TemplateRule
+    # lever_hub), instead of its fraction of the length. Off: it moves a short lever's hub and
+    # grasp point by a few millimetres toward the truth on test_unseen, but the opening trials
+    # of short levers turn on where the fingers sit, and it lost as many as it won there.
+    lever_hub: bool = False
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
     @field_validator("offsets")

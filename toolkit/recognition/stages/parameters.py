@@ -91,7 +91,8 @@ class ParametersStage:
             up = obs.up if lib.provenance.get("template_up", False) else None
             rules["template"] = self.template_rule.apply(label, cub, lib.rc_template[nn], lib.gp_template[nn],
                                                          lib.length_ratio[nn], lib.grip_radius[nn], up,
-                                                         self._extents[nn], self._size_range)
+                                                         self._extents[nn] if cfg.lever_hub else None,
+                                                         self._size_range)
         if label == "push_bar":
             for p in rules.values():
                 p.grasp_point = push_bar_centre(door, cub, p.grasp_point, obs.handle.points)
