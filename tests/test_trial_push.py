@@ -7,7 +7,8 @@ import pybullet as pb
 import pytest
 
 from toolkit.robot.kinematics import Robot
-from toolkit.trials.skills.push import ARM_AXIS, JAMB_CLEARANCE, JAMB_DEPTH, jamb_margin
+from toolkit.robot.model import ARM_AXIS_LINKS
+from toolkit.trials.skills.push import JAMB_CLEARANCE, JAMB_DEPTH, jamb_margin
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +19,7 @@ def arm(tmp_path_factory):
         r = Robot(cid, (0.0, 0.0, 0.0), cache_dir=tmp_path_factory.mktemp("robot"))
         q = r.home_configuration((0.0, 0.0, 0.0), arm="ready")
         poses = r.fk(q)
-        yield r, q, np.array([poses[link][:3, 3] for link in ARM_AXIS])
+        yield r, q, np.array([poses[link][:3, 3] for link in ARM_AXIS_LINKS])
     finally:
         pb.disconnect(cid)
 
@@ -33,7 +34,7 @@ def test_an_arm_reaching_across_the_jamb_has_no_margin(arm):
     r, q, pts = arm
     # The wall through the elbow, the jamb 5 cm to the hinge side of it: the elbow is 5 cm or
     # more past it.
-    elbow = pts[ARM_AXIS.index("iiwa_link_4")]
+    elbow = pts[ARM_AXIS_LINKS.index("iiwa_link_4")]
     assert jamb_margin(r, q, _jamb(elbow[0], elbow[1] - 0.05, 0.8)) <= -0.05 + 1e-9
 
 

@@ -59,6 +59,10 @@ KINECT_PITCH = 15.0 * DEG  # down from horizontal
 KINECT_BOX = (0.07, 0.28, 0.06)  # depth, width, height of the sensor body
 MAST_RADIUS = 0.025
 
+# The links whose origins, joined in order, run along the arm's axis from the elbow to the
+# palm: what sweeps past the door frame when the arm reaches into a doorway.
+ARM_AXIS_LINKS = ("iiwa_link_3", "iiwa_link_4", "iiwa_link_5", "iiwa_link_6", "iiwa_link_7", "sdh_palm")
+
 # --- Three-finger hand in the manner of the Schunk SDH ------------------------------------
 PALM_RADIUS = 0.045
 PALM_LENGTH = 0.085  # flange to the finger base joints

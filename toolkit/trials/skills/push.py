@@ -9,6 +9,7 @@ import numpy as np
 
 from toolkit.planning import arcs
 from toolkit.planning.base_placement import push_base_candidates, wall_clearance
+from toolkit.robot.model import ARM_AXIS_LINKS
 
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
@@ -29,7 +30,6 @@ JAMB_CLEARANCE = 0.12
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
 JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kept off the jamb
-ARM_AXIS = ("iiwa_link_3", "iiwa_link_4", "iiwa_link_5", "iiwa_link_6", "iiwa_link_7", "sdh_palm")
 
 
 class Reposition(Skill):
@@ -99,7 +99,7 @@ def jamb_margin(robot, q, jamb) -> float:
     toward the latch, the latch edge's distance from the hinge axis), world."""
     hinge, n, to_latch, edge = jamb
     poses = robot.fk(q)
-    ends = np.array([poses[link][:3, 3] for link in ARM_AXIS])
+    ends = np.array([poses[link][:3, 3] for link in ARM_AXIS_LINKS])
     w = np.linspace(0.0, 1.0, 5)[:, None, None]
     pts = ((1 - w) * ends[:-1] + w * ends[1:]).reshape(-1, 3)
     near = (np.asarray(hinge) - pts) @ n > -JAMB_DEPTH
