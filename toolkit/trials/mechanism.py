@@ -49,20 +49,17 @@ class TrialMechanism(DoorMechanism):
 
     def __init__(self, scene, spec_door: dict, unlatch: float | None, handle_type: str,
                  knob_spring: float = KNOB_SPRING_TORQUE, disturbances: Disturbances = NONE):
-        super().__init__(scene, spec_door, unlatch)
         if knob_spring < 0:
             raise ValueError(f"knob_spring must be >= 0 N·m, not {knob_spring}")
         d = disturbances
+        door = dict(spec_door, hinge_friction=spec_door["hinge_friction"] * d.hinge_friction)
+        if d.closer is not None:
+            # The EN 1154 closer in place of the scene's spring (0: no closer at all).
+            door["closer_stiffness"] = 0.0
+        super().__init__(scene, door, unlatch)
         self.spring = knob_spring * d.handle_spring if handle_type == "knob" and self.handle is not None else None
         self.return_spring *= d.handle_spring
-        if d.hinge_friction != 1.0:
-            self.friction *= d.hinge_friction
-            pb.setJointMotorControl2(self.body, self.hinge, pb.VELOCITY_CONTROL, targetVelocity=0.0,
-                                     force=self.friction, physicsClientId=self.client)
-        # The EN 1154 closer in place of the scene's spring (0: no closer at all).
         self.closer_size = d.closer or None
-        if d.closer is not None:
-            self.closer = 0.0
         lo, hi = self.handle_limits
         self.rest, self.full_travel = lo, hi - lo
 
