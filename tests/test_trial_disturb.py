@@ -10,15 +10,11 @@ import pandas as pd
 import pybullet as pb
 import pytest
 
-from generators.config import load_config
-from generators.scene.spec import sample_scene
-from generators.scene.urdf import build_scene_model
-from generators.scene.world import load_scene
+from test_trial_mechanism import DT, one_handle_scene, staged_world
 from toolkit.errors import ConfigError
 from toolkit.trials.disturb import Disturbances, believed_base_pose, odometry_error, parse_disturbances
 from toolkit.trials.mechanism import TrialMechanism
 
-DT = 1.0 / 240.0
 # EN 1154:1996 Table 1, power sizes 1-4: least closing moment with the door 0-4 deg and 88-92 deg
 # open, largest opening moment between 0 and 60 deg (N·m).
 EN1154 = {1: (9.0, 3.0, 26.0), 2: (13.0, 4.0, 36.0), 3: (18.0, 6.0, 47.0), 4: (26.0, 9.0, 62.0)}
@@ -27,21 +23,14 @@ EN1154 = {1: (9.0, 3.0, 26.0), 2: (13.0, 4.0, 36.0), 3: (18.0, 6.0, 47.0), 4: (2
 @pytest.fixture(scope="module")
 def pull_door():
     """A door with a fixed pull handle (no latch) and no closer of its own."""
-    cfg = load_config(handles={"types": {"pull_handle": 1.0}},
-                      splits={"train": 1.0, "val": 0, "test": 0, "test_unseen": 0}, door={"closer_probability": 0.0})
-    spec = sample_scene(cfg, 0)
-    return spec, build_scene_model(spec)
+    return one_handle_scene("pull_handle")
 
 
 def _hinge_moment(pull_door, disturbances: Disturbances, angle: float, velocity: float = 0.0) -> float:
     """The mean moment (N·m, opening positive) a hinge motor needs over 0.5 s to hold the door at
     `angle` rad (velocity 0) or to drive it open at `velocity` rad/s from `angle`."""
     spec, model = pull_door
-    cid = pb.connect(pb.DIRECT)
-    try:
-        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        pb.setTimeStep(DT, physicsClientId=cid)
-        scene = load_scene(model, cid)
+    with staged_world(model) as (cid, scene):
         mech = TrialMechanism(scene, spec.door, model.handle.unlatch, spec.handle["type"], disturbances=disturbances)
         pb.resetJointState(scene.body, mech.hinge, angle, velocity, physicsClientId=cid)
         seen = []
@@ -57,8 +46,6 @@ def _hinge_moment(pull_door, disturbances: Disturbances, angle: float, velocity:
             if i > 24:
                 seen.append(pb.getJointState(scene.body, mech.hinge, physicsClientId=cid)[3])
         return float(np.mean(seen))
-    finally:
-        pb.disconnect(cid)
 
 
 @pytest.mark.parametrize("size", [1, 2, 3, 4])
@@ -76,17 +63,13 @@ def test_a_closer_of_a_power_size_holds_the_door_with_the_standards_moments(pull
 def test_no_closer_and_the_scenes_own(pull_door):
     assert abs(_hinge_moment(pull_door, Disturbances(closer=0), math.radians(30.0))) < 0.5
     spec, model = pull_door
-    cid = pb.connect(pb.DIRECT)
-    try:
-        scene = load_scene(model, cid)
+    with staged_world(model) as (_, scene):
         door = dict(spec.door, closer_stiffness=4.0)
         own = TrialMechanism(scene, door, None, "pull_handle")
         off = TrialMechanism(scene, door, None, "pull_handle", disturbances=Disturbances(closer=0))
         assert own.has_closer and not off.has_closer and off.closer == 0.0
         stiff = TrialMechanism(scene, door, None, "pull_handle", disturbances=Disturbances(hinge_friction=5.0))
         assert stiff.friction == pytest.approx(5.0 * spec.door["hinge_friction"])
-    finally:
-        pb.disconnect(cid)
 
 
 def test_the_odometry_error_moves_the_believed_pose_by_the_draw():

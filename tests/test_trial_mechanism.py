@@ -3,6 +3,8 @@ the stated figure at full travel, where the generator's position motor resists w
 full figure from the first degree on."""
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import pybullet as pb
 import pytest
@@ -17,23 +19,37 @@ from toolkit.trials.mechanism import KNOB_SPRING_TORQUE, TrialMechanism, spring_
 DT = 1.0 / 240.0
 
 
-@pytest.fixture(scope="module")
-def knob_scene():
-    cfg = load_config(handles={"types": {"knob": 1.0}}, splits={"train": 1.0, "val": 0, "test": 0, "test_unseen": 0},
-                      door={"closer_probability": 0.0})
+def one_handle_scene(handle_type: str):
+    """(spec, scene model) of the first scene of a dataset of one handle type, no closer."""
+    cfg = load_config(handles={"types": {handle_type: 1.0}},
+                      splits={"train": 1.0, "val": 0, "test": 0, "test_unseen": 0}, door={"closer_probability": 0.0})
     spec = sample_scene(cfg, 0)
     return spec, build_scene_model(spec)
+
+
+@contextmanager
+def staged_world(model):
+    """(pybullet client, loaded scene) of `model` in a fresh DIRECT world, gravity on, step DT;
+    disconnected on leaving."""
+    cid = pb.connect(pb.DIRECT)
+    try:
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        pb.setTimeStep(DT, physicsClientId=cid)
+        yield cid, load_scene(model, cid)
+    finally:
+        pb.disconnect(cid)
+
+
+@pytest.fixture(scope="module")
+def knob_scene():
+    return one_handle_scene("knob")
 
 
 def _settle_under(knob_scene, make, torque: float, seconds: float = 1.5):
     """The knob's angle (rad) and latch after `seconds` under an external moment `torque`
     (N·m) about its spindle, turning it away from rest; the mechanism `make(scene)`."""
     spec, model = knob_scene
-    cid = pb.connect(pb.DIRECT)
-    try:
-        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        pb.setTimeStep(DT, physicsClientId=cid)
-        scene = load_scene(model, cid)
+    with staged_world(model) as (cid, scene):
         mech = make(scene)
         h = scene.joint_index["handle_joint"]
         axis = np.array(pb.getJointInfo(scene.body, h, physicsClientId=cid)[13])
@@ -43,8 +59,6 @@ def _settle_under(knob_scene, make, torque: float, seconds: float = 1.5):
             pb.applyExternalTorque(scene.body, h, (torque * R @ axis).tolist(), pb.WORLD_FRAME, physicsClientId=cid)
             pb.stepSimulation(physicsClientId=cid)
         return mech.handle_position, mech.latched, mech.handle_limits
-    finally:
-        pb.disconnect(cid)
 
 
 def test_spring_moment_is_linear_to_the_figure_at_full_travel():
