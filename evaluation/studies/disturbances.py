@@ -33,7 +33,7 @@ SWEEPS: dict[str, list[tuple[str, dict[str, Any]]]] = {
 }
 AXIS = {"closer": "closer (EN 1154 power size)", "hinge_friction": "hinge friction (factor)",
         "handle_spring": "handle return spring (factor)", "odometry": "odometry error (std. dev., xy and yaw)"}
-# EN 1154 power sizes 1 to this one: the closers for which issue 16 asks for the success target below
+# EN 1154 power sizes 1 to this one: the closers the trials' success target below is set for
 # (pooled over the closer sweep's levels 1..CLOSER_TARGET_SIZE, every trial with a closer).
 CLOSER_TARGET_SIZE, CLOSER_TARGET = 3, 0.90
 
@@ -47,14 +47,19 @@ def level_rows(sweep: str, levels: list[tuple[str, Disturbances]], tables: dict[
         df = tables.get(d.label)
         if df is None or not len(df):
             continue
-        k, n = int(df.success.sum()), len(df)
-        _, blo, bhi = rate_interval(df.success.to_numpy(bool), df.scene_id.to_numpy(), rng)
-        wlo, whi = wilson(k, n)
         causes = df.cause.dropna().value_counts()
-        rows.append({"sweep": sweep, "level": shown, "disturb": d.label, "n": n, "success": k, "rate": k / n,
-                     "wilson95": [wlo, whi], "bootstrap95": [blo, bhi],
+        rows.append({"sweep": sweep, "level": shown, "disturb": d.label, **success_rate(df, rng),
                      "causes": {str(c): int(v) for c, v in causes.items()}})
     return rows
+
+
+def success_rate(df: pd.DataFrame, rng: np.random.Generator) -> dict[str, Any]:
+    """n, success, rate (NaN for no trials), Wilson and scene-bootstrap 95 % intervals of the
+    trials in df (columns scene_id, success)."""
+    k, n = int(df.success.astype(bool).sum()), len(df)
+    _, blo, bhi = rate_interval(df.success.to_numpy(bool), df.scene_id.to_numpy(), rng)
+    return {"n": n, "success": k, "rate": k / n if n else float("nan"), "wilson95": list(wilson(k, n)),
+            "bootstrap95": [blo, bhi]}
 
 
 def figure(rows: list[dict[str, Any]]) -> bytes:
@@ -111,11 +116,8 @@ def disturbance_study(dataset: str | Path, out: str | Path, *, scenes: int = 12,
     if "closer" in sweeps:
         pooled = pd.concat([pd.DataFrame(columns=["scene_id", "success"])]
                            + [tables[d.label] for _, d in levels["closer"] if 1 <= (d.closer or 0) <= CLOSER_TARGET_SIZE])
-        k, n = int(pooled.success.astype(bool).sum()), len(pooled)
-        _, blo, bhi = rate_interval(pooled.success.to_numpy(bool), pooled.scene_id.to_numpy(), rng)
-        result["closer_up_to_target"] = {"sizes": f"1-{CLOSER_TARGET_SIZE}", "n": n, "success": k,
-                                         "rate": k / n if n else float("nan"), "wilson95": list(wilson(k, n)),
-                                         "bootstrap95": [blo, bhi], "target": CLOSER_TARGET}
+        result["closer_up_to_target"] = {"sizes": f"1-{CLOSER_TARGET_SIZE}", **success_rate(pooled, rng),
+                                         "target": CLOSER_TARGET}
     header = ["level", "settings", "success", "Wilson 95 %", "scene bootstrap 95 %", "failure causes"]
     tables_md = [(AXIS[s], header, [[r["level"], r["disturb"], f"{r['success']}/{r['n']} = {_pct(r['rate'])} %",
                                      f"[{_pct(r['wilson95'][0])}, {_pct(r['wilson95'][1])}]",
