@@ -287,3 +287,20 @@ def test_a_push_door_without_latch_is_pushed_from_shut_by_the_palm():
     assert r.cause is None, (r.cause, r.message)
     assert r.success and r.door_max_deg >= 70.0 and r.released
     assert r.max_finger_force_sustained <= 0.5 * gripper.pad_force_limit()
+
+
+def test_bench_trials_pairs_trials_by_scene_mode_and_seed():
+    """Two runs of three scenes in both modes: scene b opens only in the later run with
+    perception, scene c only in the earlier one for the oracle; a trial of the earlier run with
+    another seed, and rows in another order, change nothing."""
+    import pandas as pd
+
+    from evaluation.benchmarks.bench_trials import paired_lines
+    before = pd.DataFrame({"scene_id": list("abcabc") + ["b"], "oracle": [False] * 3 + [True] * 3 + [False],
+                           "seed": [0] * 6 + [1], "success": [True, False, True, True, True, True, True]})
+    after = pd.DataFrame({"scene_id": list("cbacba"), "oracle": [False] * 3 + [True] * 3, "seed": [0] * 6,
+                          "success": [True, True, True, False, True, True]})
+    perception, oracle = paired_lines(before, after)
+    assert perception.startswith("    perception: 3 trials, opened only now 1 ['b'], only before 0 []")
+    assert oracle.startswith("    oracle: 3 trials, opened only now 0 [], only before 1 ['c']")
+    assert perception.endswith("p 1.000") and oracle.endswith("p 1.000")

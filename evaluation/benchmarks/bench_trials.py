@@ -10,6 +10,9 @@ fingers and on the fixed surroundings, and the real-time factor
 
 --types keeps the first N scenes of those handle types (lever, knob, pull_handle, push_bar);
 --scenes S1,S2 runs those scenes alone (e.g. an earlier run's failures).
+--paired DIR compares each hold's trials with those of an earlier run's --out DIR, trial by trial
+(same scene, mode and seed): trials opened only before and only now, with the exact McNemar
+(sign test) p-value and their scene ids.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from evaluation.paired import mcnemar_exact
 from evaluation.scene_bootstrap import rate_interval
 from toolkit.priors import HANDLE_TYPES
 from toolkit.trials.batch import run_batch, scene_ids, wilson
@@ -31,6 +35,23 @@ BOOTSTRAP = 2000
 def bootstrap_rate(df: pd.DataFrame, rng: np.random.Generator) -> tuple[float, float, float]:
     """Success rate and its 95 % interval, resampling scenes (all trials of a scene together)."""
     return rate_interval(df.success.to_numpy(bool), df.scene_id.to_numpy(), rng, BOOTSTRAP)
+
+
+def paired_lines(before: pd.DataFrame, after: pd.DataFrame) -> list[str]:
+    """Per mode, the trials of both tables (matched by scene, mode and seed) that only one run
+    opened: counts, the exact McNemar p-value and the scene ids."""
+    key = ["scene_id", "oracle", "seed"]
+    both = [t.assign(oracle=t.oracle.astype(bool), seed=t.seed.astype(int))[key + ["success"]]
+            for t in (before, after)]
+    m = both[0].merge(both[1], on=key, suffixes=("_before", "_after"))
+    lines = []
+    for oracle, g in m.groupby("oracle"):
+        was, now = g.success_before.astype(bool).to_numpy(), g.success_after.astype(bool).to_numpy()
+        lost, gained, p = mcnemar_exact(was, now)
+        lines.append(f"    {'oracle' if oracle else 'perception'}: {len(g)} trials, opened only now {gained} "
+                     f"{sorted(g.scene_id[~was & now])}, only before {lost} {sorted(g.scene_id[was & ~now])}, "
+                     f"exact McNemar p {p:.3f}")
+    return lines
 
 
 def _line(label: str, g: pd.DataFrame, rng) -> str:
@@ -55,6 +76,8 @@ def main(argv=None) -> int:
     ap.add_argument("--holds", default="contact,constraint")
     ap.add_argument("--modes", default="perception,oracle")
     ap.add_argument("--types", default=None, help="comma-separated handle types (default: all)")
+    ap.add_argument("--paired", default=None, metavar="DIR",
+                    help="an earlier run's --out: compare with its trials, trial by trial")
     ap.add_argument("--scenes", default=None, help="comma-separated scene ids, e.g. an earlier run's failures "
                     "(default: the first --count scenes)")
     args = ap.parse_args(argv)
@@ -67,6 +90,10 @@ def main(argv=None) -> int:
         scene_ids(args.dataset, args.count, types, scenes)
     except ValueError as e:
         ap.error(str(e))
+    if args.paired:
+        missing = [h for h in args.holds.split(",") if not (Path(args.paired) / h / "trials.parquet").is_file()]
+        if missing:
+            ap.error(f"--paired {args.paired}: no {missing[0]}/trials.parquet there")
     out = Path(args.out or tempfile.mkdtemp(prefix="bench_trials_"))
     modes = args.modes.split(",")
     rng = np.random.default_rng(0)
@@ -102,6 +129,10 @@ def main(argv=None) -> int:
                 rtf = (ok.sim_time / ok.wall_time).to_numpy(float)
                 print(f"    real-time factor (sim/wall per trial, one core): median {np.median(rtf):.1f}, "
                       f"mean sim {ok.sim_time.mean():.1f} s")
+        if args.paired:
+            print(f"  paired with {args.paired}:")
+            for line in paired_lines(pd.read_parquet(Path(args.paired) / hold / "trials.parquet"), df):
+                print(line)
     return 0
 
 
