@@ -32,7 +32,7 @@ def world_ground_truth(model: SceneModel, alpha: float) -> dict[str, Any]:
         "type": g.type,
         "substyle": g.substyle,
         "rotation_center": _h2w_point(model, g.rotation_center),
-        # Issue 2's point (the spindle at the mid-depth of the grip, return leg included), kept
+        # The former ground truth's point (the spindle at the mid-depth of the grip, return leg included), kept
         # for comparison: not observable on a return lever.
         "rotation_center_mid_depth": _h2w_point(model, g.extras.get("rotation_center_mid_depth", g.rotation_center)),
         "grasp_point": grasp,

@@ -112,7 +112,7 @@ _prior("rotatable.max_span", 0.30, "m",
        "0.07-0.18 m from spindle to tip past a rose of 5-6.4 cm; knobs are 4-8 cm across; long back plates "
        "stand 0.23-0.29 m tall), so a longer handle piece is a pull handle or a push bar",
        "no published figure (EN 1906 and DIN 18255 specify tests and spindles, not lengths); survey of "
-       "catalogue lever handles, knobs and long back plates (issue 13's catalogue ranges; "
+       "catalogue lever handles, knobs and long back plates (the catalogue ranges of "
        "generators/handles/catalogue.md), with margin")
 _prior("rose.half_width", 0.025, "m",
        "half the width of the region either side of a handle's axis where its rose or back plate shows "
