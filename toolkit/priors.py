@@ -117,6 +117,10 @@ _prior("rotatable.max_span", 0.30, "m",
 _prior("rose.half_width", 0.025, "m",
        "half the width of the region either side of a handle's axis where its rose or back plate shows "
        "(roses are 2.5-3.2 cm in radius)", _CATALOGUE_ROSES)
+_prior("lever.free_ends", 1, "count",
+       "a lever handle's grip has one end over the bare leaf, its free end; its rose or back plate is centred "
+       "on the spindle at the other (pull bars stand on a foot or leg at each end, knobs in a rose all round, "
+       "push bars between two end housings)", _CATALOGUE_ROSES)
 _prior("rose.end_inside", 0.03, "m",
        "how far inside a lever grip's end its rose reaches (the rose is centred on the spindle, under the "
        "grip)", _CATALOGUE_ROSES)

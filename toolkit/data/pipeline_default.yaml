@@ -75,6 +75,7 @@ recognition:
   classifier: svc              # svc | random_forest | hist_gb
   max_vfh_points: 3000
   min_score: 0.5               # a calibrated score (library with a score calibration) below this: unknown_handle
+  both_ends_share: 0.2         # a share of off-colour leaf points at each end of the handle that marks both ends mounted: not a lever (null: off)
 parameters:
   rule: template               # paper | template
   alpha: 0.3                   # grasp point at alpha * length from the free end, 0.2 < alpha < 0.5

@@ -50,7 +50,9 @@ class RecognitionConfig(StrictModel):
     chi-square k-NN on VFH; 'combined': a classifier on the combined features). min_score: with a
     library that holds a score calibration (recognition.calibration), a calibrated score below it
     makes the handle unknown (0.5: the type is then more likely wrong than right); without one the
-    recogniser's score is kept and nothing is rejected."""
+    recogniser's score is kept and nothing is rejected. both_ends_share: an end of the handle
+    shows its mounting when this share of the leaf's points there is off the leaf's colour; a
+    handle that shows it at both ends is not a lever (recognition.mount_ends; None: not used)."""
 
     method: str = "combined"
     n_neighbors: int = Field(6, ge=1)
@@ -58,6 +60,7 @@ class RecognitionConfig(StrictModel):
     classifier: Literal["svc", "random_forest", "hist_gb"] = "svc"
     max_vfh_points: int = Field(3000, ge=10)
     min_score: float = Field(0.5, ge=0.0, le=1.0)
+    both_ends_share: float | None = Field(0.2, ge=0.0, le=1.0)
 
     @field_validator("method")
     @classmethod

@@ -14,6 +14,7 @@ from ..calibration import ScoreCalibrator, margin_of, observation_evidence, reco
 from ..library import VFHLibrary
 from ..matcher import UNKNOWN
 from ..recognisers import make_recogniser
+from ..mount_ends import mounting_types
 from ..records import Observation
 from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types
 
@@ -53,6 +54,10 @@ class RecognitionStage:
         return self.recogniser.predict(descriptors, features, colour)
 
     @property
+    def _both_ends_share(self) -> float | None:
+        return None if self.config is None else self.config.both_ends_share
+
+    @property
     def calibrator(self) -> ScoreCalibrator | None:
         """The library's score calibration when it was fitted with this recogniser, else None."""
         cal = getattr(self.library, "calibration", None)  # a library-like object may hold none
@@ -77,7 +82,7 @@ class RecognitionStage:
 
     def uncalibrated(self, obs: Observation, margin: bool = True) -> tuple[Classification, float]:
         """(the recogniser's label and score, unless the handle piece is too long for it
-        (size_gate): then the most probable type it can be (the size alone deciding when it leaves
+        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends): then the most probable type it can be (the size alone deciding when it leaves
         one type: size_gate.given), or UNKNOWN with the reason; the
         label's probability margin over the next type it can be (calibration.margin_of), the
         score when the recogniser has no probabilities, NaN when not asked for)."""
@@ -90,7 +95,8 @@ class RecognitionStage:
         span = float(obs.cuboid.extents[0])
         sigma = 0.0 if obs.noise is None else float(obs.noise.sigma(max(float(obs.cuboid.center[2]), 0.0)))
         horizontal = abs(float(obs.cuboid.rotation[:, 0] @ np.asarray(obs.up, dtype=np.float64))) < HORIZONTAL_COS
-        allowed = possible_types(span, sigma, horizontal)
+        mounted = mounting_types(getattr(obs, "mount_ends", None), self._both_ends_share)
+        allowed = possible_types(span, sigma, horizontal, mounted)
         if label in allowed and label in ROTATABLE and getattr(obs.handle, "clipped", False):
             # A piece running out of view is longer than it shows, by how much the view cannot
             # tell: the classifier's leftovers on the bars are no evidence for one either (the
@@ -106,8 +112,9 @@ class RecognitionStage:
                 got = (got[0], given(got[0], got[1][0], allowed)[None])
             other, p = gate(got[0], got[1][0], allowed) if got is not None else (None, 0.0)
             if other is None:
-                return Classification(UNKNOWN, 0.0, f"the handle is {span:.2f} m long, longer than any {label} "
-                                                    "(toolkit/priors.py), and no other type fits"), math.nan
+                why = (f"both its ends show a mounting, which no {label} has" if label not in mounted
+                       else f"the handle is {span:.2f} m long, longer than any {label}")
+                return Classification(UNKNOWN, 0.0, f"{why} (toolkit/priors.py), and no other type fits"), math.nan
             label, score = other, p
         if not margin:
             return Classification(label, score), math.nan
