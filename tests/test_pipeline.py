@@ -523,6 +523,16 @@ def test_library_save_load_round_trip(tiny_library, tiny_dataset, tmp_path):
         scan = read_scan(tiny_dataset / "scenes" / f"{scene}.mcap", int(view))
         assert tiny_library.widest_footprint[i] == pytest.approx(
             scan.ground_truth["grasp_point"][2] / scan.K[0, 0], rel=0.02)
+    # Every entry carries the depth noise at its handle: its sensor's recorded noise model
+    # at the handle's depth, to the few centimetres between the grasp point and the
+    # handle points' median depth.
+    np.testing.assert_array_equal(back.handle_sigma, tiny_library.handle_sigma)
+    from toolkit.sensors.noise import NoiseModel
+    for i in range(len(tiny_library.labels)):
+        scene, view = tiny_library.scan_ids[i].rsplit("_v", 1)
+        scan = read_scan(tiny_dataset / "scenes" / f"{scene}.mcap", int(view))
+        recorded = NoiseModel.from_dict(scan.sensor["noise_model"]).sigma(scan.ground_truth["grasp_point"][2])
+        assert tiny_library.handle_sigma[i] == pytest.approx(float(recorded), rel=0.15)
     assert back.provenance == tiny_library.provenance
     assert back.summary() == tiny_library.summary()
     # A library written before the offsets existed loads with NaN offsets.
@@ -530,9 +540,10 @@ def test_library_save_load_round_trip(tiny_library, tiny_dataset, tmp_path):
     old = tmp_path / "old.npz"
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(old, "w") as dst:
         for item in src.namelist():
-            if item not in ("widest_offset.npy", "widest_footprint.npy"):
+            if item not in ("widest_offset.npy", "widest_footprint.npy", "handle_sigma.npy"):
                 dst.writestr(item, src.read(item))
     assert np.isnan(VFHLibrary.load(old).widest_offset).all() and np.isnan(VFHLibrary.load(old).widest_footprint).all()
+    assert np.isnan(VFHLibrary.load(old).handle_sigma).all()
     # Arrays of mismatched lengths: one clear error naming the file.
     from toolkit.errors import InputError
     with np.load(path) as z:

@@ -83,4 +83,5 @@ parameters:
   template_neighbors: 6
   template_size_quantile: 0.05 # knobs beyond the library's sizes (this quantile to 1 - it) scale the templates' depths
   lever_hub: false             # a lever's hub at the entries' distance from its root end, not their fraction of its length
+  noise_depth: true            # the entries' depth offsets moved from their depth noise to the scan's
   offsets: {}

@@ -88,6 +88,9 @@ class ParametersConfig(StrictModel):
     # grasp point by a few millimetres toward the truth on test_unseen, but the opening trials
     # of short levers turn on where the fingers sit, and it lost as many as it won there.
     lever_hub: bool = False
+    # The entries' depth offsets moved to the query's depth noise (TemplateRule noise_depth):
+    # the front face is a percentile of noisy depths and stands prouder the noisier the scan.
+    noise_depth: bool = True
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
     @field_validator("offsets")

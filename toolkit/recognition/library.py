@@ -41,11 +41,12 @@ _PROVENANCE = {"dataset": (str,), "split": (str, type(None)), "sensors": (list, 
                "skipped": (int,), "errors": (list,), "built": (str,), "config": (dict,), "template_up": (bool,)}
 _ARRAYS = ("descriptors", "features", "labels", "scan_ids", "rc_template", "gp_template",
            "length_ratio", "grip_radius")
-_OPTIONAL = ("widest_offset", "widest_footprint")  # absent from libraries built before it: NaN
+_OPTIONAL = ("widest_offset", "widest_footprint", "handle_sigma")  # absent from libraries built before it: NaN
 # Entry keys of library_entry and the library's array names.
 _ENTRY_KEYS = {"descriptor": "descriptors", "features": "features", "label": "labels", "rc_template": "rc_template",
                "gp_template": "gp_template", "length_ratio": "length_ratio", "grip_radius": "grip_radius",
-               "widest_offset": "widest_offset", "widest_footprint": "widest_footprint"}
+               "widest_offset": "widest_offset", "widest_footprint": "widest_footprint",
+               "handle_sigma": "handle_sigma"}
 
 
 HISTOGRAM_FEATURES = FEATURE_SCHEMA.leading_width(("vfh", "vfh_size"))  # the VFH and its size block
@@ -110,8 +111,10 @@ class VFHLibrary:
     labels (n,) str handle types; scan_ids (n,) str; rc_template, gp_template (n, 3)
     template coordinates (NaN rows: no rotation centre); length_ratio (n,); grip_radius (n,)
     metres; widest_offset (n,) metres, NaN but for knobs; widest_footprint (n,) metres, one pixel's
-    footprint at the knob centre's depth in the entry's scan, NaN but for knobs; provenance: dict; calibration: the score
-    calibration map (ScoreCalibrator.to_dict) or None."""
+    footprint at the knob centre's depth in the entry's scan, NaN but for knobs; handle_sigma (n,)
+    metres, the depth noise σ at the handle's median depth in the entry's scan (Observation.handle_noise),
+    NaN when unknown; provenance: dict; calibration: the score calibration map
+    (ScoreCalibrator.to_dict) or None."""
 
     descriptors: np.ndarray
     features: np.ndarray
@@ -124,6 +127,7 @@ class VFHLibrary:
     provenance: dict = field(default_factory=dict)
     widest_offset: np.ndarray | None = None
     widest_footprint: np.ndarray | None = None
+    handle_sigma: np.ndarray | None = None
     calibration: dict | None = None
 
     def __post_init__(self) -> None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import theilslopes
 
 from ..errors import ConfigError, InputError
 from ..geometry.vectors import cross
@@ -164,23 +165,34 @@ class PaperRule:
 
 class TemplateRule:
     """Template transfer: median of the matched entries' template coordinates (see the
-    module docstring) mapped onto the query cuboid, with two corrections where a fraction
+    module docstring) mapped onto the query cuboid, with three corrections where a fraction
     or an offset learnt on the entries does not carry over to a handle of another size
-    (lever_hub, knob_depth)."""
+    (lever_hub, knob_depth) or seen through other noise (noise_depth)."""
 
     def apply(self, handle_type: str, cuboid: Cuboid, rc_t: np.ndarray, gp_t: np.ndarray,
               length_ratio: np.ndarray, grip_radius: np.ndarray, up: np.ndarray | None = None,
-              entry_extents: np.ndarray | None = None, size_range: tuple[float, float] | None = None) -> HandleParameters:
+              entry_extents: np.ndarray | None = None, size_range: tuple[float, float] | None = None,
+              noise: tuple[np.ndarray, float, float] | None = None) -> HandleParameters:
         """rc_t, gp_t: (k, 3) template coordinates of the matched entries (NaN rows for
         fixed handles); length_ratio: (k,) handle length / extent 1; grip_radius (k,) m;
         up: the world up the templates were signed by (see to_template), or None;
         entry_extents: (k, 3) the entries' own cuboid extents (m), or None (no correction);
-        size_range: (lo, hi) m, the library's knob sizes (knob_size), or None."""
+        size_range: (lo, hi) m, the library's knob sizes (knob_size), or None;
+        noise: (the entries' depth noise σ (k,) m, the query's σ m, the type's depth_slope),
+        or None (the offsets taken as measured; see noise_depth)."""
         rc_t, gp_t = np.array(rc_t, dtype=np.float64), np.array(gp_t, dtype=np.float64)
         if entry_extents is not None and handle_type == "lever":
             rc_t, gp_t = lever_hub(rc_t, gp_t, np.asarray(entry_extents, dtype=np.float64), float(cuboid.extents[0]))
+        shift = None
+        if noise is not None:
+            shift = noise_depth(*noise)
+            rc_t[:, 2] -= shift[0]
+            gp_t[:, 2] -= shift[0]
         if size_range is not None and handle_type == "knob":
             rc_t, gp_t = knob_depth(rc_t, gp_t, float(knob_size(cuboid.extents)), size_range)
+        if shift is not None:
+            rc_t[:, 2] += shift[1]
+            gp_t[:, 2] += shift[1]
         gp = from_template(cuboid, np.nanmedian(gp_t, axis=0), up)
         rc = None
         if handle_type not in FIXED_TYPES and np.isfinite(rc_t).any():
@@ -231,3 +243,27 @@ def knob_depth(rc_t: np.ndarray, gp_t: np.ndarray, size: float,
     rc_t[:, 2] *= scale
     gp_t[:, 2] *= scale
     return rc_t, gp_t
+
+
+def noise_depth(entry_sigma: np.ndarray, sigma: float, slope: float) -> tuple[np.ndarray, np.ndarray]:
+    """(the share (k,) m of each entry's depth offset that its own noise made, the share the
+    query's noise makes) for templates measured behind a front face that stands proud of
+    the handle by slope times the depth noise σ (m; slope from depth_slope, negative):
+    the face is a percentile of noisy depths, so an offset learnt at one σ misses a handle
+    seen at another by slope times the difference. entry_sigma: (k,) m; sigma: the query's
+    (m). Zero where either σ or the slope is unknown (NaN): the offset is kept as measured."""
+    e = np.asarray(entry_sigma, dtype=np.float64)
+    known = np.isfinite(e) & np.isfinite(sigma) & np.isfinite(slope)
+    return np.where(known, slope * e, 0.0), np.where(known, slope * sigma, 0.0)
+
+
+def depth_slope(offsets: np.ndarray, sigma: np.ndarray, min_entries: int = 20) -> float:
+    """How a type's template depth offsets (n,) m follow its entries' depth noise σ (n,) m:
+    the Theil-Sen slope (m per m), robust to the handles' own spread of offsets; the handles
+    are drawn whatever the sensor, so what follows σ is the noise's. NaN with fewer than
+    min_entries entries with both known, or when σ does not vary."""
+    y, x = np.asarray(offsets, dtype=np.float64), np.asarray(sigma, dtype=np.float64)
+    ok = np.isfinite(y) & np.isfinite(x)
+    if ok.sum() < min_entries or np.ptp(x[ok]) <= 0:
+        return float("nan")
+    return float(theilslopes(y[ok], x[ok])[0])

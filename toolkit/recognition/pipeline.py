@@ -276,6 +276,7 @@ def observation_entry(obs: Observation, gt: dict, config: PipelineConfig) -> dic
     gp = np.asarray(gt["grasp_point"], dtype=np.float64)
     fingers = np.asarray(gt["finger_points"], dtype=np.float64)
     radius = float(np.linalg.norm(fingers - gp, axis=1).max())
+    sigma = obs.handle_noise()[0]
     if gt["type"] == "lever":
         radius = float(np.linalg.norm(fingers[0] - gp))
     return {"descriptor": obs.descriptor, "features": obs.features, "label": gt["type"],
@@ -283,4 +284,5 @@ def observation_entry(obs: Observation, gt: dict, config: PipelineConfig) -> dic
             "gp_template": to_template(cub, gp, obs.up), "length_ratio": float(gt["length"]) / max(cub.extents[0], 1e-6),
             "grip_radius": radius,
             "widest_offset": knob_widest_offset(door, obs.handle, gp) if gt["type"] == "knob" else float("nan"),
-            "widest_footprint": float(gp[2]) * obs.pixel_pitch() if gt["type"] == "knob" else float("nan")}
+            "widest_footprint": float(gp[2]) * obs.pixel_pitch() if gt["type"] == "knob" else float("nan"),
+            "handle_sigma": float("nan") if sigma is None else sigma}

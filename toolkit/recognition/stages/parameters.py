@@ -14,7 +14,7 @@ from ..config import ParameterStageConfig
 from ..corrections import knob_on_axis, push_bar_centre
 from ..library import VFHLibrary
 from ..matcher import Chi2Reference
-from ..parameters import HandleParameters, PaperRule, TemplateRule, handle_frame, knob_size
+from ..parameters import HandleParameters, PaperRule, TemplateRule, depth_slope, handle_frame, knob_size
 from ..records import Observation
 from .hinge import Hinge
 
@@ -52,13 +52,17 @@ class ParametersStage:
         self._by_type: dict = {}
         self._by_type_library = None
         self._extents = self._size_range = None
+        self._slopes: dict = {}
 
     def _gathered(self) -> VFHLibrary:
         """The library, with what is read from all its entries gathered once per library:
-        the entries of each type, their cuboid extents and the range of its knobs' sizes."""
+        the entries of each type, their cuboid extents, the range of its knobs' sizes and each
+        type's depth_slope (the grasp templates' depths on the entries' noise)."""
         lib = self.library
         if self._by_type_library is not lib:
             self._by_type, self._by_type_library = {}, lib
+            self._slopes = {t: depth_slope(lib.gp_template[lib.labels == t, 2], lib.handle_sigma[lib.labels == t])
+                            for t in np.unique(lib.labels)}
             self._extents = lib.extents()
             q = self.config.rules.template_size_quantile
             knobs = knob_size(self._extents[lib.labels == "knob"])
@@ -89,10 +93,14 @@ class ParametersStage:
         if len(nn):
             lib = self._gathered()
             up = obs.up if lib.provenance.get("template_up", False) else None
+            sigma = obs.handle_noise()[0]
+            noise = None
+            if cfg.noise_depth and sigma is not None:
+                noise = (lib.handle_sigma[nn], sigma, self._slopes.get(label, float("nan")))
             rules["template"] = self.template_rule.apply(label, cub, lib.rc_template[nn], lib.gp_template[nn],
                                                          lib.length_ratio[nn], lib.grip_radius[nn], up,
                                                          self._extents[nn] if cfg.lever_hub else None,
-                                                         self._size_range)
+                                                         self._size_range, noise)
         if label == "push_bar":
             for p in rules.values():
                 p.grasp_point = push_bar_centre(door, cub, p.grasp_point, obs.handle.points)
