@@ -1,11 +1,10 @@
 """Template transfer between scans of different depth noise (recognition.parameters:
-noise_depth, depth_slope, TemplateRule's noise), on synthetic grips whose grasp point is
+noise_depth, depth_curve, TemplateRule's noise), on synthetic grips whose grasp point is
 known: the handle box's front face is a percentile of noisy depths, so it stands prouder the
 noisier the scan. Camera optical frame, metres."""
 import numpy as np
-import pytest
 
-from toolkit.recognition.parameters import TemplateRule, depth_slope, handle_frame, noise_depth, to_template
+from toolkit.recognition.parameters import TemplateRule, depth_curve, handle_frame, noise_depth, to_template
 
 DOOR_Z = 1.6  # m, the door plane's depth in front of the sensor
 NORMAL = np.array([0.0, 0.0, -1.0])  # the door's normal, toward the sensor
@@ -39,17 +38,17 @@ def _entries(sigmas, rng):
 
 def test_offsets_learnt_at_low_noise_carry_over_to_a_noisy_scan():
     rng = np.random.default_rng(3)
-    # The slope is learnt from a library whose entries span the sensors' noise ...
-    spread = rng.uniform(0.0005, 0.02, 80)
-    slope = depth_slope(_entries(spread, rng)[:, 2], spread)
-    assert slope < 0  # a noisier face stands prouder: the point lies deeper behind it
+    # The curve is learnt from a library whose entries span the sensors' noise ...
+    spread = rng.uniform(0.0005, 0.02, 200)
+    curve = depth_curve(_entries(spread, rng)[:, 2], spread, 5)
+    assert curve[1][-1] < curve[1][0]  # a noisier face stands prouder: the point lies deeper behind it
     # ... and moves the offsets of quiet entries (1 mm) to a noisy query (15 mm).
     quiet = np.full(6, 0.001)
     gp_t = _entries(quiet, rng)
     pts, truth = _grip(0.015, rng)
     args = ("lever", _frame(pts), gp_t, gp_t, np.ones(6), np.full(6, 0.01), UP)
     kept = TemplateRule().apply(*args)
-    moved = TemplateRule().apply(*args, noise=(quiet, 0.015, slope))
+    moved = TemplateRule().apply(*args, noise=(quiet, 0.015, curve))
     # As measured at 1 mm, the offset puts the grasp point proud of the grip by ~1 sigma.
     assert abs((kept.grasp_point - truth) @ NORMAL) > 0.008
     assert abs((moved.grasp_point - truth) @ NORMAL) < 0.003
@@ -62,20 +61,27 @@ def test_same_noise_or_unknown_noise_keeps_the_offsets():
     pts, _ = _grip(0.005, rng)
     args = ("lever", _frame(pts), gp_t, gp_t, np.ones(4), np.full(4, 0.01), UP)
     kept = TemplateRule().apply(*args).grasp_point
-    same = TemplateRule().apply(*args, noise=(np.full(4, 0.005), 0.005, -1.2)).grasp_point
-    unknown = TemplateRule().apply(*args, noise=(np.full(4, np.nan), 0.02, -1.2)).grasp_point
-    np.testing.assert_allclose(same, kept, atol=1e-12)
-    np.testing.assert_allclose(unknown, kept, atol=1e-12)
+    curve = (np.array([0.002, 0.02]), np.array([-0.01, -0.03]))
+    same = TemplateRule().apply(*args, noise=(np.full(4, 0.005), 0.005, curve)).grasp_point
+    unknown = TemplateRule().apply(*args, noise=(np.full(4, np.nan), 0.02, curve)).grasp_point
+    no_curve = TemplateRule().apply(*args, noise=(np.full(4, 0.001), 0.02, None)).grasp_point
+    for p in (same, unknown, no_curve):
+        np.testing.assert_allclose(p, kept, atol=1e-12)
 
 
-def test_depth_slope_is_robust_and_refuses_too_few_entries():
+def test_depth_curve_follows_a_bent_trend_and_refuses_too_few_entries():
     rng = np.random.default_rng(5)
-    sigma = rng.uniform(0.001, 0.02, 200)
-    offsets = -0.01 - 1.1 * sigma + rng.normal(0.0, 0.002, 200)
-    offsets[:20] = 0.05  # a tenth of entries far off (a cluster that was not the handle)
-    assert depth_slope(offsets, sigma) == pytest.approx(-1.1, abs=0.15)
-    assert np.isnan(depth_slope(offsets[:5], sigma[:5]))
-    assert np.isnan(depth_slope(offsets, np.full(200, 0.004)))
-    entry, query = noise_depth(np.array([0.002, np.nan]), 0.01, -1.0)
-    np.testing.assert_allclose(entry, [-0.002, 0.0])
-    np.testing.assert_allclose(query, [-0.01, 0.0])
+    sigma = rng.uniform(0.001, 0.02, 800)
+    # Steeper at low noise than at high, as a percentile of a rounded face's noisy depths.
+    trend = -0.01 - 0.02 * (1.0 - np.exp(-sigma / 0.008))
+    offsets = trend + rng.normal(0.0, 0.002, 800)
+    offsets[:80] = 0.05  # a tenth of entries far off (a cluster that was not the handle)
+    xs, ys = depth_curve(offsets, sigma, 8)
+    np.testing.assert_allclose(ys, -0.01 - 0.02 * (1.0 - np.exp(-xs / 0.008)), atol=0.0015)
+    assert depth_curve(offsets[:100], sigma[:100], 8) is None
+    assert depth_curve(offsets, np.full(800, 0.004), 8) is None
+    entry, query = noise_depth(np.array([0.0, np.nan, 0.5]), 0.01, (np.array([0.002, 0.02]), np.array([-0.01, -0.03])))
+    # Read between the curve's points, held at its ends, zero where a noise is unknown.
+    np.testing.assert_allclose(entry, [-0.01, 0.0, -0.03])
+    q = -0.01 - 0.02 * 8 / 18
+    np.testing.assert_allclose(query, [q, 0.0, q])

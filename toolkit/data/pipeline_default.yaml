@@ -84,4 +84,5 @@ parameters:
   template_size_quantile: 0.05 # knobs beyond the library's sizes (this quantile to 1 - it) scale the templates' depths
   lever_hub: false             # a lever's hub at the entries' distance from its root end, not their fraction of its length
   noise_depth: true            # the entries' depth offsets moved from their depth noise to the scan's
+  noise_depth_bins: 8          # bins of the entries along their noise whose medians give that move
   offsets: {}

@@ -91,6 +91,8 @@ class ParametersConfig(StrictModel):
     # The entries' depth offsets moved to the query's depth noise (TemplateRule noise_depth):
     # the front face is a percentile of noisy depths and stands prouder the noisier the scan.
     noise_depth: bool = True
+    # ... read from the medians of this many bins of the type's entries along σ (depth_curve).
+    noise_depth_bins: int = Field(8, ge=2)
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
     @field_validator("offsets")

@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import theilslopes
 
 from ..errors import ConfigError, InputError
 from ..geometry.vectors import cross
@@ -178,7 +177,7 @@ class TemplateRule:
         up: the world up the templates were signed by (see to_template), or None;
         entry_extents: (k, 3) the entries' own cuboid extents (m), or None (no correction);
         size_range: (lo, hi) m, the library's knob sizes (knob_size), or None;
-        noise: (the entries' depth noise σ (k,) m, the query's σ m, the type's depth_slope),
+        noise: (the entries' depth noise σ (k,) m, the query's σ m, the type's depth_curve),
         or None (the offsets taken as measured; see noise_depth)."""
         rc_t, gp_t = np.array(rc_t, dtype=np.float64), np.array(gp_t, dtype=np.float64)
         if entry_extents is not None and handle_type == "lever":
@@ -245,25 +244,36 @@ def knob_depth(rc_t: np.ndarray, gp_t: np.ndarray, size: float,
     return rc_t, gp_t
 
 
-def noise_depth(entry_sigma: np.ndarray, sigma: float, slope: float) -> tuple[np.ndarray, np.ndarray]:
+
+def noise_depth(entry_sigma: np.ndarray, sigma: float, curve: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
     """(the share (k,) m of each entry's depth offset that its own noise made, the share the
-    query's noise makes) for templates measured behind a front face that stands proud of
-    the handle by slope times the depth noise σ (m; slope from depth_slope, negative):
-    the face is a percentile of noisy depths, so an offset learnt at one σ misses a handle
-    seen at another by slope times the difference. entry_sigma: (k,) m; sigma: the query's
-    (m). Zero where either σ or the slope is unknown (NaN): the offset is kept as measured."""
+    query's noise makes) for templates measured behind a front face that stands prouder of
+    the handle the noisier the scan (the face is a percentile of noisy depths, so an offset
+    learnt at one σ misses a handle seen at another). curve: depth_curve's (σ (b,), offset
+    (b,)) of the type, read between its points and held at its ends. entry_sigma: (k,) m;
+    sigma: the query's (m). Zero where either σ or the curve is unknown: the offset is kept
+    as measured."""
     e = np.asarray(entry_sigma, dtype=np.float64)
-    known = np.isfinite(e) & np.isfinite(sigma) & np.isfinite(slope)
-    return np.where(known, slope * e, 0.0), np.where(known, slope * sigma, 0.0)
+    known = np.isfinite(e) & np.isfinite(sigma) & (curve is not None)
+    if not known.any():
+        return np.zeros(len(e)), np.zeros(len(e))
+    xs, ys = curve
+    return (np.where(known, np.interp(np.where(known, e, 0.0), xs, ys), 0.0),
+            np.where(known, float(np.interp(sigma, xs, ys)), 0.0))
 
 
-def depth_slope(offsets: np.ndarray, sigma: np.ndarray, min_entries: int = 20) -> float:
+def depth_curve(offsets: np.ndarray, sigma: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray] | None:
     """How a type's template depth offsets (n,) m follow its entries' depth noise σ (n,) m:
-    the Theil-Sen slope (m per m), robust to the handles' own spread of offsets; the handles
-    are drawn whatever the sensor, so what follows σ is the noise's. NaN with fewer than
-    min_entries entries with both known, or when σ does not vary."""
+    the median σ and the median offset of each of `bins` bins of equal count along σ. Medians,
+    as the handles' own offsets spread and a few clusters are not the handle; the handles are
+    drawn whatever the sensor, so what follows σ is the noise's. None with fewer than 20
+    entries per bin with both known, or when σ does not vary."""
     y, x = np.asarray(offsets, dtype=np.float64), np.asarray(sigma, dtype=np.float64)
     ok = np.isfinite(y) & np.isfinite(x)
-    if ok.sum() < min_entries or np.ptp(x[ok]) <= 0:
-        return float("nan")
-    return float(theilslopes(y[ok], x[ok])[0])
+    if ok.sum() < 20 * bins or np.ptp(x[ok]) <= 0:
+        return None
+    order = np.argsort(x[ok], kind="stable")
+    parts = np.array_split(order, bins)
+    xs = np.array([np.median(x[ok][p]) for p in parts])
+    ys = np.array([np.median(y[ok][p]) for p in parts])
+    return xs, ys

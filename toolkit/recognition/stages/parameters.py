@@ -14,7 +14,7 @@ from ..config import ParameterStageConfig
 from ..corrections import knob_on_axis, push_bar_centre
 from ..library import VFHLibrary
 from ..matcher import Chi2Reference
-from ..parameters import HandleParameters, PaperRule, TemplateRule, depth_slope, handle_frame, knob_size
+from ..parameters import HandleParameters, PaperRule, TemplateRule, depth_curve, handle_frame, knob_size
 from ..records import Observation
 from .hinge import Hinge
 
@@ -52,16 +52,17 @@ class ParametersStage:
         self._by_type: dict = {}
         self._by_type_library = None
         self._extents = self._size_range = None
-        self._slopes: dict = {}
+        self._curves: dict = {}
 
     def _gathered(self) -> VFHLibrary:
         """The library, with what is read from all its entries gathered once per library:
         the entries of each type, their cuboid extents, the range of its knobs' sizes and each
-        type's depth_slope (the grasp templates' depths on the entries' noise)."""
+        type's depth_curve (the grasp templates' depths on the entries' noise)."""
         lib = self.library
         if self._by_type_library is not lib:
             self._by_type, self._by_type_library = {}, lib
-            self._slopes = {t: depth_slope(lib.gp_template[lib.labels == t, 2], lib.handle_sigma[lib.labels == t])
+            bins = self.config.rules.noise_depth_bins
+            self._curves = {t: depth_curve(lib.gp_template[lib.labels == t, 2], lib.handle_sigma[lib.labels == t], bins)
                             for t in np.unique(lib.labels)}
             self._extents = lib.extents()
             q = self.config.rules.template_size_quantile
@@ -96,7 +97,7 @@ class ParametersStage:
             sigma = obs.handle_noise()[0]
             noise = None
             if cfg.noise_depth and sigma is not None:
-                noise = (lib.handle_sigma[nn], sigma, self._slopes.get(label, float("nan")))
+                noise = (lib.handle_sigma[nn], sigma, self._curves.get(label))
             rules["template"] = self.template_rule.apply(label, cub, lib.rc_template[nn], lib.gp_template[nn],
                                                          lib.length_ratio[nn], lib.grip_radius[nn], up,
                                                          self._extents[nn] if cfg.lever_hub else None,
