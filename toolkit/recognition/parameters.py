@@ -164,23 +164,34 @@ class PaperRule:
 
 class TemplateRule:
     """Template transfer: median of the matched entries' template coordinates (see the
-    module docstring) mapped onto the query cuboid, with two corrections where a fraction
+    module docstring) mapped onto the query cuboid, with three corrections where a fraction
     or an offset learnt on the entries does not carry over to a handle of another size
-    (lever_hub, knob_depth)."""
+    (lever_hub, knob_depth) or seen through other noise (noise_depth)."""
 
     def apply(self, handle_type: str, cuboid: Cuboid, rc_t: np.ndarray, gp_t: np.ndarray,
               length_ratio: np.ndarray, grip_radius: np.ndarray, up: np.ndarray | None = None,
-              entry_extents: np.ndarray | None = None, size_range: tuple[float, float] | None = None) -> HandleParameters:
+              entry_extents: np.ndarray | None = None, size_range: tuple[float, float] | None = None,
+              noise: tuple[np.ndarray, float, float] | None = None) -> HandleParameters:
         """rc_t, gp_t: (k, 3) template coordinates of the matched entries (NaN rows for
         fixed handles); length_ratio: (k,) handle length / extent 1; grip_radius (k,) m;
         up: the world up the templates were signed by (see to_template), or None;
         entry_extents: (k, 3) the entries' own cuboid extents (m), or None (no correction);
-        size_range: (lo, hi) m, the library's knob sizes (knob_size), or None."""
+        size_range: (lo, hi) m, the library's knob sizes (knob_size), or None;
+        noise: (the entries' depth noise σ (k,) m, the query's σ m, the type's depth_curve),
+        or None (the offsets taken as measured; see noise_depth)."""
         rc_t, gp_t = np.array(rc_t, dtype=np.float64), np.array(gp_t, dtype=np.float64)
         if entry_extents is not None and handle_type == "lever":
             rc_t, gp_t = lever_hub(rc_t, gp_t, np.asarray(entry_extents, dtype=np.float64), float(cuboid.extents[0]))
+        shift = None
+        if noise is not None:
+            shift = noise_depth(*noise)
+            rc_t[:, 2] -= shift[0]
+            gp_t[:, 2] -= shift[0]
         if size_range is not None and handle_type == "knob":
             rc_t, gp_t = knob_depth(rc_t, gp_t, float(knob_size(cuboid.extents)), size_range)
+        if shift is not None:
+            rc_t[:, 2] += shift[1]
+            gp_t[:, 2] += shift[1]
         gp = from_template(cuboid, np.nanmedian(gp_t, axis=0), up)
         rc = None
         if handle_type not in FIXED_TYPES and np.isfinite(rc_t).any():
@@ -231,3 +242,38 @@ def knob_depth(rc_t: np.ndarray, gp_t: np.ndarray, size: float,
     rc_t[:, 2] *= scale
     gp_t[:, 2] *= scale
     return rc_t, gp_t
+
+
+
+def noise_depth(entry_sigma: np.ndarray, sigma: float, curve: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+    """(the share (k,) m of each entry's depth offset that its own noise made, the share the
+    query's noise makes) for templates measured behind a front face that stands prouder of
+    the handle the noisier the scan (the face is a percentile of noisy depths, so an offset
+    learnt at one σ misses a handle seen at another). curve: depth_curve's (σ (b,), offset
+    (b,)) of the type, read between its points and held at its ends. entry_sigma: (k,) m;
+    sigma: the query's (m). Zero where either σ or the curve is unknown: the offset is kept
+    as measured."""
+    e = np.asarray(entry_sigma, dtype=np.float64)
+    known = np.isfinite(e) & np.isfinite(sigma) & (curve is not None)
+    if not known.any():
+        return np.zeros(len(e)), np.zeros(len(e))
+    xs, ys = curve
+    return (np.where(known, np.interp(np.where(known, e, 0.0), xs, ys), 0.0),
+            np.where(known, float(np.interp(sigma, xs, ys)), 0.0))
+
+
+def depth_curve(offsets: np.ndarray, sigma: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """How a type's template depth offsets (n,) m follow its entries' depth noise σ (n,) m:
+    the median σ and the median offset of each of `bins` bins of equal count along σ. Medians,
+    as the handles' own offsets spread and a few clusters are not the handle; the handles are
+    drawn whatever the sensor, so what follows σ is the noise's. None with fewer than 20
+    entries per bin with both known, or when σ does not vary."""
+    y, x = np.asarray(offsets, dtype=np.float64), np.asarray(sigma, dtype=np.float64)
+    ok = np.isfinite(y) & np.isfinite(x)
+    if ok.sum() < 20 * bins or np.ptp(x[ok]) <= 0:
+        return None
+    order = np.argsort(x[ok], kind="stable")
+    parts = np.array_split(order, bins)
+    xs = np.array([np.median(x[ok][p]) for p in parts])
+    ys = np.array([np.median(y[ok][p]) for p in parts])
+    return xs, ys
