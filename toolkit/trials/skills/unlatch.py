@@ -16,7 +16,14 @@ far the knob turned: the turn goes on (FINGER_YIELD). Even
 a knob's stop is a reading, not a proof: none of the robot's readings tells a knob turning
 against a weak spring from a grip sliding round a knob that stays (the wrist's moment about
 the spindle is the spring's in one case, the pads' sliding friction in the other); the
-test that follows decides. The turn's report says what was read (`TurnReport`). Then a
+test that follows decides. The turn's report says what was read (`TurnReport`). Before a
+knob on a push door is turned the hand goes in along it until a fingertip touches the door beyond it (the
+tactile reading on the scene but the handle), and stops just short of it (`_seat`): held
+at its grip's margin against its return spring, a knob kept turned by the pads alone spun
+back into its latch while a test push drew the leaf through the same pads' friction; seated,
+the fingertips carry the push onto the leaf (a normal force, no friction asked of the
+pads), and the hand turns on through the test (TEST_TURN_ON), its pads dragging the knob
+toward its stop rather than holding it still against its spring. Then a
 small test pull (or push) along the door's opening direction: if the hand, measured by its
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
@@ -69,6 +76,17 @@ TEST_TRAVEL = 0.02  # m of the test pull or push along the door's opening direct
 # the frame; in twice the time the inertial part is a quarter.
 TEST_TIME = 0.8
 LATCH_TRIES = 2
+# Seating the hand on a knob (`Unlatch._seat`): SEAT_STEP (m) in along the approach per
+# SEAT_STEP_TIME (s), SEAT_TRAVEL at most, until a finger presses more than SEAT_TOUCH (N) on
+# the scene beyond the handle; then SEAT_CLEAR back. Seated flush the fingertips pressed the
+# rose with about 100 N and lifted the pads off the knob (standard s000032); a millimetre off,
+# the pads keep their grip and the test push meets the leaf at once.
+SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.03, 1.0, 0.001
+# rad: how much farther a seated hand turns a knob during its test push. Held still, the
+# pads let a knob at its grip's margin creep back into its latch under its spring as the
+# push began (0.97 to 0.84 rad in 0.3 s on s000032); turning on, they drag it forward with
+# their sliding friction. 10 deg did not keep it out of the latch there, 20 did.
+TEST_TURN_ON = math.radians(20.0)
 SLIP_DISTANCE = 0.010  # m of the touch moving over the pads (its centroid jitters by a few mm as contacts come and go)
 SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # rad: a finger joint pushed open this far from the most closed it has been during the turn
@@ -155,9 +173,12 @@ class Unlatch(Skill):
     def _turn_until_gives(self, ctx: SkillContext, p) -> None:
         start = ctx.ctrl.q_cmd.copy()
         for attempt in range(LATCH_TRIES):
+            seated = self._seat(ctx)
             report = self._turn(ctx, p)
             ctx.ctrl.wait(0.2)
-            if self._door_gives(ctx):
+            if self._door_gives(ctx, p if seated else None):
+                if seated:
+                    self._unseat(ctx, p, seated)
                 return
             if attempt + 1 < LATCH_TRIES:
                 # Back to where the turn began and take the handle again.
@@ -171,6 +192,51 @@ class Unlatch(Skill):
         if report.grip_gave:
             raise ExecutionFailure("slipped", f"the door does not give: {report.describe()}")
         raise ExecutionFailure("latch_not_freed", f"the door does not give after {report.describe()}")
+
+    def _seat(self, ctx: SkillContext) -> float:
+        """On a knob of a push door held by friction: in along the approach until a finger touches the door
+        beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
+        hand stays; 0 where no finger touched (the hand back at its grasp)."""
+        swing = ctx.step("swing")
+        if ctx.handle_type != "knob" or ctx.hold != "contact" or swing is None or \
+                swing.params["direction"] != "push":
+            return 0.0
+        ctrl, sensors = ctx.ctrl, ctx.sensors
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+        went, touched = 0.0, False
+        while not touched and went < SEAT_TRAVEL - 1e-9:
+            went += SEAT_STEP
+            target = T.copy()
+            target[:3, 3] += went * T[:3, 2]
+            ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="seat"), min_time=SEAT_STEP_TIME,
+                         settle=0.0)
+            on_handle = sensors.finger_forces()
+            touched = max(v - on_handle[f] for f, v in sensors.finger_forces_any().items()) > SEAT_TOUCH
+        if not touched:
+            # No door within reach of the tips: the hand goes back to its grasp.
+            went = SEAT_CLEAR
+        target = T.copy()
+        target[:3, 3] += (went - SEAT_CLEAR) * T[:3, 2]
+        ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="seat"), min_time=0.1, settle=0.2)
+        pads = ", ".join(f"{v:.0f}" for v in sensors.finger_forces().values())
+        ctx.log("unlatch", (f"in {1000 * went:.0f} mm along the knob to the door, back {1000 * SEAT_CLEAR:.0f} mm"
+                            if touched else f"no door met within {1000 * SEAT_TRAVEL:.0f} mm along the knob")
+                + f": pads {pads} N", seat=went - SEAT_CLEAR, seat_touched=touched)
+        return went - SEAT_CLEAR if touched else 0.0
+
+    def _unseat(self, ctx: SkillContext, p, seated: float) -> None:
+        """The leaf out of its frame, its latch cannot catch again: the hand turns back the
+        test's TEST_TURN_ON and goes back out `seated` (m) to its grasp, where the swing
+        expects it, its fingertips clear of the leaf."""
+        ctrl = ctx.ctrl
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+        k = ctx.world_R(p["axis"])
+        k = k / np.linalg.norm(k)
+        back = T[:3, 3] - seated * T[:3, 2]
+        foot = arcs.foot_on_axis(back, ctx.world(p["axis_point"]), k)
+        pos, rot = arcs.arc_waypoints(foot, k, back, -TEST_TURN_ON, 2, T[:3, :3])
+        ctrl.move_to(ctrl.ik(pose(pos[-1], rot[-1]), ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3,
+                     settle=0.0)
 
     def _preturn(self, ctx: SkillContext, p) -> float:
         """How far the closing fingers have already turned a lever (rad), from where the two
@@ -298,10 +364,11 @@ class Unlatch(Skill):
 
     # --- the test ---------------------------------------------------------------------------
 
-    def _door_gives(self, ctx: SkillContext) -> bool:
+    def _door_gives(self, ctx: SkillContext, turn=None) -> bool:
         """A small test pull or push along the door's opening direction at the hand: whether
         the hand got there (the door moves) or was held back (latched). Where the door gave
-        the hand stays; where not, it goes back."""
+        the hand stays; where not, it goes back. turn: the turn's parameters where the hand
+        turns on TEST_TURN_ON about the spindle meanwhile (a seated knob), else None."""
         swing = ctx.step("swing")
         if swing is None:
             return True
@@ -318,6 +385,12 @@ class Unlatch(Skill):
         touch0 = to_hand_frame(T0m, touch0w)
         target = T.copy()
         target[:3, 3] += TEST_TRAVEL * d
+        if turn is not None:
+            k = ctx.world_R(turn["axis"])
+            k = k / np.linalg.norm(k)
+            foot = arcs.foot_on_axis(target[:3, 3], ctx.world(turn["axis_point"]), k)
+            pos, rot = arcs.arc_waypoints(foot, k, target[:3, 3], TEST_TURN_ON, 2, target[:3, :3])
+            target = pose(pos[-1], rot[-1])
         ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="test pull"), min_time=TEST_TIME, settle=0.2)
         Tm = sensors.tcp_pose()
         moved = float((Tm[:3, 3] - p0) @ d)
