@@ -294,6 +294,26 @@ def test_a_knob_is_turned_on_past_fingers_pushed_open_early():
 
 
 @pytest.mark.slow
+def test_a_knob_at_its_grips_margin_is_kept_turned_by_a_seated_hand():
+    """A ball knob on a push door (standard s000032) whose spring at the unlatch angle asks
+    0.85 of what the data-sheet pinch transmits: turned past its latch (0.99 rad against
+    0.84), it crept back through the pads as the hand held still and spun into its latch
+    while the test push drew the leaf through the same pads, twice (the door at 0 deg).
+    Seated with the fingertips a millimetre off the leaf and turning on through the test,
+    the hand pushes the leaf out of its frame with the knob still turned past its latch."""
+    spec = _spec("s000032")
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
+    assert tests and tests[0]["gave"], [e["message"] for e in r.events]
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+    seats = [e for e in r.events if e["kind"] == "unlatch" and "seat" in e]
+    assert seats and seats[0]["seat_touched"], [e["message"] for e in r.events]
+
+
+@pytest.mark.slow
 def test_a_push_door_pushed_open_from_closed_keeps_the_base_off_the_wall():
     """A bar on a push door, its leaf pushed open by the palm from closed: with no approach
     to the handle in the plan the push had no wall to hold the base in front of, and the base
