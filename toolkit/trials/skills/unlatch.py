@@ -17,13 +17,13 @@ a knob's stop is a reading, not a proof: none of the robot's readings tells a kn
 against a weak spring from a grip sliding round a knob that stays (the wrist's moment about
 the spindle is the spring's in one case, the pads' sliding friction in the other); the
 test that follows decides. The turn's report says what was read (`TurnReport`). Before a
-knob on a push door is turned the hand goes in along it until a fingertip touches the door beyond it (the
-tactile reading on the scene but the handle), and stops just short of it (`_seat`): held
-at its grip's margin against its return spring, a knob kept turned by the pads alone spun
-back into its latch while a test push drew the leaf through the same pads' friction; seated,
-the fingertips carry the push onto the leaf (a normal force, no friction asked of the
-pads), and the hand turns on through the test (TEST_TURN_ON), its pads dragging the knob
-toward its stop rather than holding it still against its spring. Then a
+knob on a push door is turned, the hand goes in along it until a fingertip touches the door
+beyond it (the tactile reading on the scene but the handle) and stops just short of it
+(`_seat`): held at its grip's margin against its return spring, a knob kept turned by the
+pads alone spun back into its latch while a test push drew the leaf through the same pads'
+friction; seated, the fingertips carry the push onto the leaf (a normal force, no friction
+asked of the pads), and the hand turns on through the test (TEST_TURN_ON), its pads
+dragging the knob toward its stop rather than holding it still against its spring. Then a
 small test pull (or push) along the door's opening direction: if the hand, measured by its
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
@@ -143,6 +143,15 @@ def _turned_about(R1: np.ndarray, R0: np.ndarray, k: np.ndarray) -> float:
     return float(math.atan2(0.5 * (w @ k), 0.5 * (np.trace(R) - 1.0)))
 
 
+def _about_spindle(ctx: SkillContext, p, x: np.ndarray, R: np.ndarray, angle: float) -> np.ndarray:
+    """World TCP pose (4x4) of position x and orientation R (world) turned by `angle` (rad,
+    positive unlatching) about the spindle of the turn's parameters p."""
+    k = ctx.world_R(p["axis"])
+    k = k / np.linalg.norm(k)
+    pos, rot = arcs.arc_waypoints(arcs.foot_on_axis(x, ctx.world(p["axis_point"]), k), k, x, angle, 2, R)
+    return pose(pos[-1], rot[-1])
+
+
 class Unlatch(Skill):
     name = "unlatch"
 
@@ -194,8 +203,8 @@ class Unlatch(Skill):
         raise ExecutionFailure("latch_not_freed", f"the door does not give after {report.describe()}")
 
     def _seat(self, ctx: SkillContext) -> float:
-        """On a knob of a push door held by friction: in along the approach until a finger touches the door
-        beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
+        """On a knob of a push door held by friction: in along the approach until a finger
+        touches the door beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
         hand stays; 0 where no finger touched (the hand back at its grasp)."""
         swing = ctx.step("swing")
         if ctx.handle_type != "knob" or ctx.hold != "contact" or swing is None or \
@@ -230,13 +239,8 @@ class Unlatch(Skill):
         expects it, its fingertips clear of the leaf."""
         ctrl = ctx.ctrl
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
-        k = ctx.world_R(p["axis"])
-        k = k / np.linalg.norm(k)
-        back = T[:3, 3] - seated * T[:3, 2]
-        foot = arcs.foot_on_axis(back, ctx.world(p["axis_point"]), k)
-        pos, rot = arcs.arc_waypoints(foot, k, back, -TEST_TURN_ON, 2, T[:3, :3])
-        ctrl.move_to(ctrl.ik(pose(pos[-1], rot[-1]), ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3,
-                     settle=0.0)
+        back = _about_spindle(ctx, p, T[:3, 3] - seated * T[:3, 2], T[:3, :3], -TEST_TURN_ON)
+        ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3, settle=0.0)
 
     def _preturn(self, ctx: SkillContext, p) -> float:
         """How far the closing fingers have already turned a lever (rad), from where the two
@@ -386,11 +390,7 @@ class Unlatch(Skill):
         target = T.copy()
         target[:3, 3] += TEST_TRAVEL * d
         if turn is not None:
-            k = ctx.world_R(turn["axis"])
-            k = k / np.linalg.norm(k)
-            foot = arcs.foot_on_axis(target[:3, 3], ctx.world(turn["axis_point"]), k)
-            pos, rot = arcs.arc_waypoints(foot, k, target[:3, 3], TEST_TURN_ON, 2, target[:3, :3])
-            target = pose(pos[-1], rot[-1])
+            target = _about_spindle(ctx, turn, target[:3, 3], target[:3, :3], TEST_TURN_ON)
         ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="test pull"), min_time=TEST_TIME, settle=0.2)
         Tm = sensors.tcp_pose()
         moved = float((Tm[:3, 3] - p0) @ d)
