@@ -187,7 +187,7 @@ class Unlatch(Skill):
             ctx.ctrl.wait(0.2)
             if self._door_gives(ctx, p if seated else None):
                 if seated:
-                    self._unseat(ctx, p, seated)
+                    self._unseat(ctx, p)
                 return
             if attempt + 1 < LATCH_TRIES:
                 # Back to where the turn began and take the handle again.
@@ -233,13 +233,15 @@ class Unlatch(Skill):
                 + f": pads {pads} N", seat=went - SEAT_CLEAR, seat_touched=touched)
         return went - SEAT_CLEAR if touched else 0.0
 
-    def _unseat(self, ctx: SkillContext, p, seated: float) -> None:
+    def _unseat(self, ctx: SkillContext, p) -> None:
         """The leaf out of its frame, its latch cannot catch again: the hand turns back the
-        test's TEST_TURN_ON and goes back out `seated` (m) to its grasp, where the swing
-        expects it, its fingertips clear of the leaf."""
+        test's TEST_TURN_ON, to the turn the swing expects (turned on, the thumb met the leaf
+        with 400-1000 N as the hand left the knob, standard s000177). It stays in along the
+        knob: drawn back out with the pads on it, it pulled the leaf back into its latch
+        (s000111)."""
         ctrl = ctx.ctrl
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
-        back = _about_spindle(ctx, p, T[:3, 3] - seated * T[:3, 2], T[:3, :3], -TEST_TURN_ON)
+        back = _about_spindle(ctx, p, T[:3, 3], T[:3, :3], -TEST_TURN_ON)
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3, settle=0.0)
 
     def _preturn(self, ctx: SkillContext, p) -> float:
