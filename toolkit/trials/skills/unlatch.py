@@ -211,6 +211,14 @@ class Unlatch(Skill):
                 swing.params["direction"] != "push":
             return 0.0
         ctrl, sensors = ctx.ctrl, ctx.sensors
+
+        def on_door() -> bool:
+            on_handle = sensors.finger_forces()
+            return max(v - on_handle[f] for f, v in sensors.finger_forces_any().items()) > SEAT_TOUCH
+
+        if on_door():
+            # A grasp that put a fingertip on the door already is left as it is.
+            return 0.0
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
         went, touched = 0.0, False
         while not touched and went < SEAT_TRAVEL - 1e-9:
@@ -219,8 +227,7 @@ class Unlatch(Skill):
             target[:3, 3] += went * T[:3, 2]
             ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="seat"), min_time=SEAT_STEP_TIME,
                          settle=0.0)
-            on_handle = sensors.finger_forces()
-            touched = max(v - on_handle[f] for f, v in sensors.finger_forces_any().items()) > SEAT_TOUCH
+            touched = on_door()
         if not touched:
             # No door within reach of the tips: the hand goes back to its grasp.
             went = SEAT_CLEAR
