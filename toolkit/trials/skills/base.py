@@ -71,6 +71,9 @@ class SkillContext:
     slips: int = 0
     regrasps: int = 0
     approach_base: np.ndarray | None = None
+    # The released door rests on the open hand (a closer drives it shut): no reposition,
+    # the push goes on from where the hand is (Release, Push).
+    door_on_hand: bool = False
     pre_grasp_point: Any = None
 
     @property

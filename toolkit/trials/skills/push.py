@@ -30,6 +30,11 @@ JAMB_CLEARANCE = 0.12
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
 JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kept off the jamb
+# rad the push of a door that presses on the hand goes on past the plan's end (the passable
+# angle): backing off from it, the hand leaves a leaf that a closer swings after it, and the
+# door counts as staying open only if it was passable when the hand last touched it
+# (toolkit.trials.verdict).
+PUSH_ON_MARGIN = math.radians(15.0)
 
 
 class Reposition(Skill):
@@ -48,6 +53,9 @@ class Reposition(Skill):
         pre[:3, 3] = T[:3, 3] - 0.08 * approach
         far = T.copy()
         far[:3, 3] = pre[:3, 3] - FAR_STANDOFF * approach
+        if p.get("contact") == "front_face" and ctx.door_on_hand:
+            ctx.log("reposition", "the hand holds the door where it let go of the handle: no reposition")
+            return
         if p.get("contact") == "front_face" and self._directly(ctx, pre, T):
             return
         q0 = ctrl.q_cmd.copy()
@@ -160,7 +168,8 @@ class Push(Skill):
     def run(self, ctx: SkillContext, p) -> None:
         ctrl, robot = ctx.ctrl, ctx.robot
         ctrl.soft = True
-        poses = [ctx.world_pose(x, R) for x, R in zip(p["waypoints"], p["orientations"])]
+        poses = (self._on_from_here(ctx, p) if ctx.door_on_hand else
+                 [ctx.world_pose(x, R) for x, R in zip(p["waypoints"], p["orientations"])])
         ctx.planned_paths["push"] = np.array([T[:3, 3] for T in poses])
         n = ctx.wall_normal()
         plane = ctx.world(p["axis_point"])
@@ -203,6 +212,18 @@ class Push(Skill):
         back[:3, 3] = T[:3, 3] - 0.10 * T[:3, 2]
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="retreat"))
         ctx.log("release", "hand backed off the leaf")
+
+    @staticmethod
+    def _on_from_here(ctx: SkillContext, p) -> list[np.ndarray]:
+        """The hand's arc (world poses) about the plan's hinge from where it holds a door
+        that presses on it (ctx.door_on_hand), by the plan's push and PUSH_ON_MARGIN more:
+        let go at the passable angle, such a door follows the backing-off hand shut."""
+        T0 = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
+        c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
+        turn = p["end_angle"] - p["start_angle"] + PUSH_ON_MARGIN
+        pos, rot = arcs.arc_waypoints(arcs.foot_on_axis(T0[:3, 3], c, k), k, T0[:3, 3], turn,
+                                      len(p["waypoints"]), T0[:3, :3])
+        return [pose(x, R) for x, R in zip(pos, rot)]
 
     @staticmethod
     def _jamb(p, T0: np.ndarray, n, plane):

@@ -1,4 +1,6 @@
-"""Letting go of the handle: open the hand and back it off along its own approach axis."""
+"""Letting go of the handle: open the hand and back it off along its own approach axis; a
+door pushed ajar that follows the opened hand (a closer drives it shut) is held there instead,
+for the push to go on from the hand (Release._door_on_hand)."""
 from __future__ import annotations
 
 import math
@@ -14,6 +16,15 @@ RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
 THUMB_CLEARANCE = 0.025
 # s over which a hand that pulled the door open backs off while its fingers open.
 OPEN_BACK_TIME = 0.3
+# N the handle presses on the opened hand (wrist force), s after the fingers opened: a door
+# pushed ajar that presses on like this is driven shut (a closer), beyond what its hinge
+# friction and the arm's settling give.
+DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
+# m the opened hand then backs off, in s, to tell a leaf driven shut, which follows it and
+# presses on, from a pressed push bar springing back out, which stays behind within its
+# stroke of a centimetre or two.
+FOLLOW_BACK, FOLLOW_TIME = 0.03, 0.2
+PRESS_READINGS = 12
 
 
 def tip_advance(ctx: SkillContext) -> float:
@@ -53,6 +64,8 @@ class Release(Skill):
         swing = ctx.step("swing")
         pulled = swing is not None and swing.params.get("direction") == "pull"
         ctx.grip.open()
+        if not pulled and _palm_follows(ctx) and self._door_on_hand(ctx):
+            return
         if pulled:
             # The leaf stands behind the handle, free to turn back: struck by the opening
             # tips it swings toward shut. The hand backs off by their advance as they open
@@ -88,6 +101,42 @@ class Release(Skill):
             ctrl.move_to(q, settle=0.1)
 
     @staticmethod
+    def _door_on_hand(ctx: SkillContext) -> bool:
+        """Whether the door the hand pushed ajar presses on the opened hand by more than
+        DOOR_ON_HAND_FORCE (wrist force): a closer swings such a leaf shut, and
+        re-latches it, within a second of being let go, before a back-off and a reposition
+        to its front face end. Still pressed after backing off FOLLOW_BACK (the leaf
+        follows the hand), the hand stays there, holding the leaf, and the push goes on
+        from there (ctx.door_on_hand); otherwise the release goes on from where it is."""
+        ctrl = ctx.ctrl
+        ctrl.wait(DOOR_ON_HAND_WAIT)
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+
+        def pressed() -> float:
+            # The median over PRESS_READINGS physics steps: contacts come and go.
+            seen = []
+            for _ in range(PRESS_READINGS):
+                ctrl.wait(0.0)
+                seen.append(float(np.linalg.norm(ctx.sensors.wrist_force())))
+            return float(np.median(seen))
+
+        if pressed() <= DOOR_ON_HAND_FORCE:
+            return False
+        back_T = T.copy()
+        back_T[:3, 3] = T[:3, 3] - FOLLOW_BACK * T[:3, 2]
+        q, ok, _ = ctx.robot.solve_ik(back_T, ctrl.q_cmd, base_weight=50.0, restarts=1)
+        if not ok:
+            return False
+        ctrl.move_to(q, min_time=FOLLOW_TIME, settle=0.1)
+        back = pressed()
+        if back <= DOOR_ON_HAND_FORCE:
+            return False
+        ctx.door_on_hand = True
+        ctx.log("release", f"the door follows the opened hand, pressing on it with {back:.0f} N: the hand "
+                           f"holds it and pushes it on from there", pressed_back=back)
+        return True
+
+    @staticmethod
     def _clear_thumb(ctx: SkillContext) -> None:
         """In the isosceles way the thumb, closing on where a turned lever no longer was,
         can have curled in behind it: opened there it would sweep the lever, and the door
@@ -102,3 +151,9 @@ class Release(Skill):
         q, ok, _ = ctx.robot.solve_ik(clear, ctx.ctrl.q_cmd, base_weight=50.0, restarts=1)
         if ok:
             ctx.ctrl.move_to(q, min_time=0.3, settle=0.05)
+
+
+def _palm_follows(ctx: SkillContext) -> bool:
+    """Whether the plan's next steps push the door on with the palm from its front face."""
+    rep = ctx.step("reposition")
+    return rep is not None and rep.params.get("contact") == "front_face" and ctx.step("push") is not None

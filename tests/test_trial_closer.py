@@ -1,0 +1,50 @@
+"""Push doors with an EN 1154 closer (toolkit.trials.disturb), staged on scenes of the standard
+dataset (tests/fixtures/trial_scenes): oracle trials, judged by the referee's figures.
+
+Each is a full trial (20-40 s of wall time): marked slow.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from generators.config import DatasetConfig
+from generators.scene.mechanism import REENGAGE_ANGLE
+from generators.scene.spec import SceneSpec
+from toolkit.robot import gripper
+from toolkit.trials.disturb import Disturbances
+from toolkit.trials.trial import run_trial
+from toolkit.trials.verdict import PASSABLE_DEG
+
+SCENES = Path(__file__).parent / "fixtures" / "trial_scenes"
+
+
+def _spec(name: str) -> SceneSpec:
+    return SceneSpec.from_dict(json.loads((SCENES / f"{name}.json").read_text()))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene, handle", [("s000004", "lever"), ("s000005", "push_bar")])
+def test_a_push_door_with_a_size_3_closer_is_held_from_the_handle_on(scene, handle):
+    """A push door swung ajar by its handle, against an EN 1154 size 3 closer: let go there,
+    the closer swung the leaf shut and re-latched it within a second, before the hand had
+    backed off and reached the leaf's front face, and the palm then pushed on a latched door
+    (a finger over its limit, or the door never passable). Felt pressing on the opened hand,
+    the door is held where it was let go and pushed on from there past the passable angle:
+    it never comes back near shut once the latch is freed, and the hand leaves it open."""
+    spec = _spec(scene)
+    assert spec.handle["type"] == handle and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0,
+                  disturbances=Disturbances(closer=3))
+    freed = next((i for i, s in enumerate(r.samples) if not s.latched), None)
+    assert freed is not None, [e["message"] for e in r.events]
+    after = [s for s in r.samples[freed:] if s.step in ("release", "reposition", "push")]
+    assert after and not any(s.latched for s in after), "the latch caught again after it was freed"
+    # The latch catches again only on a door this near shut.
+    assert min(s.hinge for s in after) > REENGAGE_ANGLE, min(math.degrees(s.hinge) for s in after)
+    assert r.door_let_go_deg >= PASSABLE_DEG, r.door_let_go_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
