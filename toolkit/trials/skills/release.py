@@ -64,6 +64,7 @@ class Release(Skill):
         swing = ctx.step("swing")
         pulled = swing is not None and swing.params.get("direction") == "pull"
         ctx.grip.open()
+        opened = ctrl.t
         if not pulled and _palm_follows(ctx) and self._door_on_hand(ctx):
             return
         if pulled:
@@ -76,7 +77,8 @@ class Release(Skill):
             q, ok, _ = ctx.robot.solve_ik(back_T, ctrl.q_cmd, base_weight=50.0, restarts=1)
             if ok:
                 ctrl.move_to(q, min_time=OPEN_BACK_TIME, settle=0.0)
-        ctrl.wait(0.5 - OPEN_BACK_TIME if pulled else 0.5)
+        # (The fingers' 0.5 s to open, in which the door on the hand was felt for.)
+        ctrl.wait(0.5 - OPEN_BACK_TIME if pulled else max(0.5 - (ctrl.t - opened), 0.0))
         ctrl.soft = False
         T_now = ctx.plan_tcp()
         ctx.R_hand = np.eye(3)
