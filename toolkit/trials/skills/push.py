@@ -35,6 +35,7 @@ JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kep
 # door counts as staying open only if it was passable when the hand last touched it
 # (toolkit.trials.verdict).
 PUSH_ON_MARGIN = math.radians(15.0)
+PUSH_ON_RATE = 0.2  # rad/s, mean door speed of that push
 
 
 class Reposition(Skill):
@@ -203,7 +204,12 @@ class Push(Skill):
                 break
             q = qi
             qs.append(q)
-        ctrl.follow(qs, seg_time=0.35)
+        if ctx.door_on_hand:
+            # One motion, no stop at the waypoints: the leaf, pressing on the open hand,
+            # strikes it at every restart (a pad loaded past its limit).
+            ctrl.sweep(qs, min_time=(p["end_angle"] - p["start_angle"] + PUSH_ON_MARGIN) / PUSH_ON_RATE)
+        else:
+            ctrl.follow(qs, seg_time=0.35)
         ctrl.soft = False
         ctrl.wait(0.3)
         # Let go: back the hand off the leaf.
