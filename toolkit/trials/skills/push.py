@@ -36,6 +36,9 @@ JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kep
 # (toolkit.trials.verdict).
 PUSH_ON_MARGIN = math.radians(15.0)
 PUSH_ON_RATE = 0.2  # rad/s, mean door speed of that push
+# m the hand backs off from such a door at the push's end: a leaf swung after it by the
+# closer followed a 0.1 m back-off onto the pads before the trial ended.
+PUSH_ON_BACK = 0.25
 
 
 class Reposition(Skill):
@@ -214,10 +217,27 @@ class Push(Skill):
         ctrl.wait(0.3)
         # Let go: back the hand off the leaf.
         T = robot.tcp_pose(ctrl.q_cmd)
+        if ctx.door_on_hand and self._clear_of_the_leaf(ctx, T):
+            return
         back = T.copy()
         back[:3, 3] = T[:3, 3] - 0.10 * T[:3, 2]
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="retreat"))
         ctx.log("release", "hand backed off the leaf")
+
+    @staticmethod
+    def _clear_of_the_leaf(ctx: SkillContext, T: np.ndarray) -> bool:
+        """The hand PUSH_ON_BACK back along its approach from T (world), the leaf's closing
+        direction where it pushes: the leaf a closer swings after the hand then has that
+        arc to cover before it reaches the hand again. False (nothing done) without an IK
+        solution."""
+        far = T.copy()
+        far[:3, 3] = T[:3, 3] - PUSH_ON_BACK * T[:3, 2]
+        q, ok, _ = ctx.robot.solve_ik(far, ctx.ctrl.q_cmd, base_weight=50.0, restarts=2)
+        if not ok:
+            return False
+        ctx.ctrl.move_to(q, settle=0.0)
+        ctx.log("release", f"hand backed off the leaf by {100 * PUSH_ON_BACK:.0f} cm, clear of its closing")
+        return True
 
     @staticmethod
     def _on_from_here(ctx: SkillContext, p) -> list[np.ndarray]:
