@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from toolkit.planning.contact_sensing import door_gave, handle_moved
 from toolkit.robot import gripper, model
 
 from .base import Skill, SkillContext
@@ -22,8 +23,8 @@ OPEN_BACK_TIME = 0.3
 DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 # m the opened hand then backs off, in s, to tell a leaf driven shut, which follows it and
 # presses on, from a pressed push bar springing back out, which stays behind within its
-# stroke of a centimetre or two.
-FOLLOW_BACK, FOLLOW_TIME = 0.03, 0.2
+# stroke of a centimetre or two, and from a lever's return spring pressing up into a finger.
+FOLLOW_BACK, FOLLOW_TIME = 0.04, 0.2
 PRESS_READINGS = 12
 
 
@@ -107,8 +108,8 @@ class Release(Skill):
         """Whether the door the hand pushed ajar presses on the opened hand by more than
         DOOR_ON_HAND_FORCE (wrist force): a closer swings such a leaf shut, and
         re-latches it, within a second of being let go, before a back-off and a reposition
-        to its front face end. Still pressed after backing off FOLLOW_BACK (the leaf
-        follows the hand), the hand stays there, holding the leaf, and the push goes on
+        to its front face end. Still pressed after backing off FOLLOW_BACK, the pads' touch
+        carried along with the hand (the leaf follows it), the hand stays there, holding the leaf, and the push goes on
         from there (ctx.door_on_hand); otherwise the release goes on from where it is."""
         ctrl = ctx.ctrl
         ctrl.wait(DOOR_ON_HAND_WAIT)
@@ -129,9 +130,13 @@ class Release(Skill):
         q, ok, _ = ctx.robot.solve_ik(back_T, ctrl.q_cmd, base_weight=50.0, restarts=1)
         if not ok:
             return False
+        touch = ctx.sensors.finger_contact_points()
         ctrl.move_to(q, min_time=FOLLOW_TIME, settle=0.1)
+        # The handle came along where the pads' touch moved with the hand (a lever's return
+        # spring pressing it up into a finger leaves the touch behind on the lever).
+        moved = handle_moved(touch, ctx.sensors.finger_contact_points(), -T[:3, 2])
         back = pressed()
-        if back <= DOOR_ON_HAND_FORCE:
+        if moved is None or not door_gave(moved, FOLLOW_BACK) or back <= DOOR_ON_HAND_FORCE:
             return False
         ctx.door_on_hand = True
         ctx.log("release", f"the door follows the opened hand, pressing on it with {back:.0f} N: the hand "
