@@ -32,7 +32,7 @@ def test_a_push_door_with_a_size_3_closer_is_held_from_the_handle_on(scene, hand
     """A push door swung ajar by its handle, against an EN 1154 size 3 closer: let go there,
     the closer swung the leaf shut and re-latched it within a second, before the hand had
     backed off and reached the leaf's front face, and the palm then pushed on a latched door
-    (a finger over its limit, or the door never passable). Felt pressing on the opened hand,
+    (a finger over its limit, or the door never passable). Felt following the opened hand,
     the door is held where it was let go and pushed on from there past the passable angle:
     it never comes back near shut once the latch is freed, and the hand leaves it open."""
     spec = _spec(scene)
