@@ -24,7 +24,8 @@ DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 # m the opened hand then backs off, in s, to tell a leaf driven shut, which follows it and
 # presses on, from a pressed push bar springing back out, which stays behind within its
 # stroke of a centimetre or two, and from a lever's return spring pressing up into a finger.
-FOLLOW_BACK, FOLLOW_TIME = 0.04, 0.2
+FOLLOW_BACK, FOLLOW_TIME, FOLLOW_SETTLE = 0.03, 0.2, 0.3
+FOLLOW_SHARE = 0.75  # of FOLLOW_BACK the touch must move with the hand: a bar's stroke is less
 PRESS_READINGS = 12
 
 
@@ -131,12 +132,13 @@ class Release(Skill):
         if not ok:
             return False
         touch = ctx.sensors.finger_contact_points()
-        ctrl.move_to(q, min_time=FOLLOW_TIME, settle=0.1)
+        # (The leaf, from rest, lags the hand's back-off: the settle lets it catch up.)
+        ctrl.move_to(q, min_time=FOLLOW_TIME, settle=FOLLOW_SETTLE)
         # The handle came along where the pads' touch moved with the hand (a lever's return
         # spring pressing it up into a finger leaves the touch behind on the lever).
         moved = handle_moved(touch, ctx.sensors.finger_contact_points(), -T[:3, 2])
         back = pressed()
-        if moved is None or not door_gave(moved, FOLLOW_BACK) or back <= DOOR_ON_HAND_FORCE:
+        if moved is None or not door_gave(moved, FOLLOW_BACK, FOLLOW_SHARE) or back <= DOOR_ON_HAND_FORCE:
             return False
         ctx.door_on_hand = True
         ctx.log("release", f"the door follows the opened hand, pressing on it with {back:.0f} N: the hand "
