@@ -140,6 +140,26 @@ def test_a_short_lever_is_held_by_both_fingers():
 
 
 @pytest.mark.slow
+def test_a_short_lever_is_tested_at_its_usual_travel_before_the_hand_turns_on():
+    """A 69 mm return lever on a push door (standard set s000126): turned in one go to the
+    60 deg limit, it reached its stop at about 45 deg of the hand's turn, and as the hand
+    turned on round the stopped lever its fingers were pushed off it before any stop was
+    felt; the lever sprang back, the latch caught again and the test push found the door
+    shut, twice (latch_not_freed). Turned first to a lever's usual travel and tested there,
+    the door gives to the first test with the lever past its unlatch angle."""
+    spec = _spec("s000126")
+    hp = spec.handle["params"]
+    assert spec.handle["type"] == "lever" and hp["length"] < 0.08
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
+    assert tests and tests[0]["gave"], [e["message"] for e in r.events]
+    assert hp["unlatch"] <= r.handle_max, (r.handle_max, hp["unlatch"])
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0 and r.door_final_deg >= 70.0
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("index", [5, 19])
 def test_a_push_bar_scene_of_the_standard_set_is_a_push_door_now(index):
     """Scenes 5 and 19 of the standard config were push bars on pull doors under generator

@@ -177,6 +177,16 @@ LEVER_TURN_MAX = _prior(
     "latch followers (manufacturers' catalogues, e.g. HOPPE, GAI guide to BS EN 1906); the "
     "60 deg bound is this catalogue's margin over it, not a figure of the standard.")
 
+LEVER_TRAVEL = _prior(
+    "mechanism.lever_travel", 0.785, "rad",
+    "Usual travel of a sprung lever to its stop (45 deg, the upper end of the 40-45 deg of "
+    "mechanism.lever_turn_max): the hand's first try turns a lever this far and tests whether "
+    "the door gives; only where it does not are the tries after it turned to "
+    "mechanism.lever_turn_max. A hand turned on past the lever's stop slides its fingers round "
+    "the stopped lever, and on a short lever they are pushed off it before the stop is felt.",
+    "The 40-45 deg travel of common tubular and mortice latch followers, as for "
+    "mechanism.lever_turn_max (manufacturers' catalogues, e.g. HOPPE, GAI guide to BS EN 1906).")
+
 KNOB_TURN_MAX = _prior(
     "mechanism.knob_turn_max", 1.57, "rad",
     "Largest turn of a knob (90 deg) before giving up: cylindrical and tubular knob sets "

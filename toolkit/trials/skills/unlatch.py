@@ -2,7 +2,8 @@
 gives, as the robot can tell it from its own sensors.
 
 A lever or knob is turned force-guided along the plan's arc about the spindle, toward the
-Mechanisms priors' turn limit, and stops early at the handle's stop, felt as the hand
+Mechanisms priors' turn limit (a lever's first try only to a lever's usual travel,
+LEVER_TRAVEL), and stops early at the handle's stop, felt as the hand
 lagging its commanded turn (encoders), or as the wrist force, or its moment about the
 spindle at the grip's radius, rising past what a door's operable parts may need
 (STOP_FORCE_RISE). A stop is reported only where the hand had followed its commanded arc
@@ -21,8 +22,9 @@ small test pull (or push) along the door's opening direction: if the hand, measu
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
 gives, but leaves its touch behind on the knob), the door has given. If not, the hand turns
-back, grasps again and turns once more, LATCH_TRIES in all. The touch is watched over the
-pads during the turn: a handle moving over them by more than SLIP_DISTANCE is a slip, counted.
+back, grasps again and turns once more, LATCH_TRIES times to the limit in all. The touch is
+watched over the pads during the turn: a handle moving over them by more than SLIP_DISTANCE
+is a slip, counted.
 
 Frames world, metres, radians, newtons, seconds.
 """
@@ -35,7 +37,7 @@ import numpy as np
 
 from toolkit.planning import arcs
 from toolkit.robot import gripper
-from toolkit.priors import OPERATING_FORCE_MAX
+from toolkit.priors import LEVER_TRAVEL, OPERATING_FORCE_MAX
 from toolkit.planning.contact_sensing import (contact_slip, door_gave, handle_moved, lever_angle_from_contacts,
                                               to_hand_frame)
 
@@ -154,12 +156,13 @@ class Unlatch(Skill):
 
     def _turn_until_gives(self, ctx: SkillContext, p) -> None:
         start = ctx.ctrl.q_cmd.copy()
-        for attempt in range(LATCH_TRIES):
-            report = self._turn(ctx, p)
+        limits = self._limits(ctx, p)
+        for attempt, upto in enumerate(limits):
+            report = self._turn(ctx, p, upto)
             ctx.ctrl.wait(0.2)
             if self._door_gives(ctx):
                 return
-            if attempt + 1 < LATCH_TRIES:
+            if attempt + 1 < len(limits):
                 # Back to where the turn began and take the handle again.
                 ctx.log("unlatch", "the door does not give: the hand turns back and grasps again")
                 ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
@@ -185,10 +188,17 @@ class Unlatch(Skill):
                                       ctx.world_R(p["axis"]), ctx.world(grasp))
         return a if a is not None and a > PRETURN_MIN else 0.0
 
-    def _turn(self, ctx: SkillContext, p) -> TurnReport:
+    @staticmethod
+    def _limits(ctx: SkillContext, p) -> list[float]:
+        """How far (rad from rest) each try turns the handle: LATCH_TRIES times to the turn
+        limit, on a lever after a first try to its usual travel (LEVER_TRAVEL)."""
+        first = [LEVER_TRAVEL.value] if ctx.handle_type == "lever" and LEVER_TRAVEL.value < p["max_angle"] else []
+        return first + [p["max_angle"]] * LATCH_TRIES
+
+    def _turn(self, ctx: SkillContext, p, upto: float) -> TurnReport:
         """Turn the held handle about the plan's spindle axis, from the commanded TCP pose,
-        force-guided, until it holds the hand back, the grip gives or the turn limit is
-        reached; what the sensors showed (TurnReport). A rotation
+        force-guided, until it holds the hand back, the grip gives or the handle's turn from
+        rest reaches `upto` (rad); what the sensors showed (TurnReport). A rotation
         centre estimated a few millimetres off puts the commanded arc beside the handle's
         own; held stiffly the hand would load the handle and overdrive it past its stop,
         compliant it follows the handle's arc."""
@@ -196,7 +206,7 @@ class Unlatch(Skill):
         if ctx.hold == "contact" and ctx.handle_type == "lever":
             ctx.grip.squeeze()
         pre = self._preturn(ctx, p)
-        limit = p["max_angle"] - pre
+        limit = upto - pre
         if pre > 0:
             ctx.log("unlatch", f"the grasp has turned the lever {math.degrees(pre):.1f} deg already: "
                                f"turning {math.degrees(limit):.1f} deg at most", pre_turn=pre)
@@ -269,8 +279,8 @@ class Unlatch(Skill):
         turned = abs(_turned_about(sensors.tcp_pose()[:3, :3], T0m[:3, :3], k))
         report = TurnReport(turned)
         if stopped is None:
-            ctx.log("unlatch", f"turned to the limit, {math.degrees(turned):.1f} deg, no stop felt",
-                    turned=turned, stop_felt=False)
+            ctx.log("unlatch", f"turned to {math.degrees(upto):.0f} deg from rest, {math.degrees(turned):.1f} deg "
+                               "by the hand, no stop felt", turned=turned, stop_felt=False)
             if gave:
                 report.grip_gave = True
                 ctx.slips += 1
