@@ -276,12 +276,17 @@ def test_a_pulled_bar_is_let_go_without_striking_the_leaf_back():
 
 
 @pytest.mark.slow
-def test_a_lever_whose_door_gives_to_the_test_pull_is_not_taken_back():
+def test_a_lever_whose_door_gives_to_the_test_pull_is_not_taken_back(monkeypatch):
     """The short lever of s000023 with perception in the loop: turned past its unlatch angle,
     the test pull took the leaf out of the frame with the handle going along with the hand,
     while the touch moved over the fingers by more than a slip's distance. Read as a slip,
     the door was taken back twice and the trial failed as latch_not_freed; judged by the
-    handle's going with the hand, the first test gives and the door is pulled open."""
+    handle's going with the hand, the first test gives and the door is pulled open. Every
+    try turns to the limit here, as then: a first try to a lever's usual travel leaves this
+    lever short of its stop, where it springs back below its unlatch angle before the test
+    moves the leaf, and the test after it rightly holds."""
+    from toolkit.trials.skills.unlatch import LATCH_TRIES, Unlatch
+    monkeypatch.setattr(Unlatch, "_limits", staticmethod(lambda ctx, p: [p["max_angle"]] * LATCH_TRIES))
     spec = _spec("s000023")
     r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
     tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]

@@ -280,7 +280,7 @@ class Unlatch(Skill):
         report = TurnReport(turned)
         if stopped is None:
             ctx.log("unlatch", f"turned to {math.degrees(upto):.0f} deg from rest, {math.degrees(turned):.1f} deg "
-                               "by the hand, no stop felt", turned=turned, stop_felt=False)
+                               "by the hand, no stop felt", turned=turned, stop_felt=False, upto=upto)
             if gave:
                 report.grip_gave = True
                 ctx.slips += 1
@@ -300,7 +300,7 @@ class Unlatch(Skill):
                            f"(followed its arc {math.degrees(followed):.1f} deg, lag {math.degrees(lag):.1f} deg, "
                            f"moment {moment:.2f} N m, wrist force up {force_rise:.0f} N, "
                            f"fingers pushed open {math.degrees(yielded):.1f} deg)",
-                turned=turned, followed=followed, stop_felt=report.stop_felt, grip_gave=report.grip_gave)
+                turned=turned, followed=followed, stop_felt=report.stop_felt, grip_gave=report.grip_gave, upto=upto)
         if report.grip_gave:
             ctx.slips += 1
             ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
