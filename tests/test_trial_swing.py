@@ -34,7 +34,7 @@ class _Door:
     def __init__(self, share, touching=True):
         self.share, self.turned, self.carries, self.touching_ = share, 0.0, 0, touching
 
-    def carry(self, ctx, c, k, angle):
+    def carry(self, ctx, c, k, angle, rate=None):
         self.turned += self.share(self.carries) * angle
         self.carries += 1
 

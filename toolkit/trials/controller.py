@@ -105,6 +105,18 @@ class TrajectoryController:
         self.command(self.q_cmd, np.zeros(self.robot.dof))
         self.tick(max(1, int(round(seconds * PHYSICS_HZ))))
 
+    def wait_until(self, done: Callable[[], bool], max_seconds: float) -> float:
+        """Hold the commanded configuration until `done()`, read after every physics step
+        (a condition on the robot's own sensors), is true, or for max_seconds at most: a
+        wait that ends when what it waits for has happened. Returns the seconds waited."""
+        self.command(self.q_cmd, np.zeros(self.robot.dof))
+        t0 = self.t
+        for _ in range(max(1, int(round(max_seconds * PHYSICS_HZ)))):
+            self.tick()
+            if done():
+                break
+        return self.t - t0
+
     def _short_yaw(self, dq: np.ndarray) -> np.ndarray:
         yaw = self.robot.base_q[2]
         dq[yaw] = (dq[yaw] + math.pi) % (2 * math.pi) - math.pi
@@ -148,20 +160,22 @@ class TrajectoryController:
         self.wait(0.1)
 
     def sweep(self, qs: list[np.ndarray], min_time: float = 0.0, settle: float = 0.1,
-              offset: Callable[[], np.ndarray] | None = None) -> None:
+              offset: Callable[[], np.ndarray] | None = None, peak: float | None = None) -> None:
         """Through a sequence of configurations as one motion: piecewise linear in joint
         space, with a single cosine blend from rest to rest over the whole path (no stop at
         the waypoints), timed so that no joint exceeds speed × its velocity limit. For
         motions coupled to the door, whose inertia would otherwise be jerked at every
         waypoint. offset: called before every command, a joint-space correction (rad / m)
         added to the path from there on (a skill's compliance to what its sensors read);
-        the last one stays in the commanded configuration."""
+        the last one stays in the commanded configuration. peak: the fraction of the
+        data-sheet velocities the joints may reach at the blend's peak (None: speed)."""
         pts = [self.q_cmd.copy()]
         for q in qs:
             pts.append(pts[-1] + self._short_yaw(np.asarray(q, float) - pts[-1]))
         pts = np.array(pts)
         # Each segment's share of the path: the time it needs at full speed.
-        seg = np.array([float(np.max(np.abs(b[self._idx] - a[self._idx]) / self._vmax))
+        vmax = self._vmax if peak is None else self.robot.velocity_limits[self._idx] * peak
+        seg = np.array([float(np.max(np.abs(b[self._idx] - a[self._idx]) / vmax))
                         for a, b in zip(pts[:-1], pts[1:])])
         total = float(seg.sum())
         if total <= 0:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from toolkit.robot import gripper, model
 
 # Fingers opened this far (rad, proximal; distal the opposite, pads parallel to the
@@ -37,6 +39,33 @@ def closing_moments(way: str, force: float | None) -> dict[str, float]:
             m *= 0.5
         out[n] = m
     return out
+
+
+# The fingers have come to rest (stalled on what they close on, or at their targets) once no
+# flexing joint's encoder has moved more than SETTLED_MOTION (rad) over the last
+# SETTLED_WINDOW (s): a finger moving at its data-sheet 210 deg/s covers 10 deg in that
+# window, a pad stalled on a handle under its force-limited moment well under one.
+SETTLED_WINDOW = 0.05
+SETTLED_MOTION = math.radians(0.5)
+
+
+class FingersSettled:
+    """A condition for `TrajectoryController.wait_until`: true once the hand's flexing
+    joints (their encoders) have come to rest after a command, as judged over the last
+    SETTLED_WINDOW; read once per physics step."""
+
+    def __init__(self, robot, physics_hz: int):
+        self.robot = robot
+        self.window = max(2, int(round(SETTLED_WINDOW * physics_hz)) + 1)
+        self.readings: list[np.ndarray] = []
+
+    def __call__(self) -> bool:
+        q = gripper.hand_joint_positions(self.robot)
+        self.readings = (self.readings + [np.array([q[n] for n in gripper.FLEX_JOINTS])])[-self.window:]
+        if len(self.readings) < self.window:
+            return False
+        r = np.array(self.readings)
+        return float(np.max(r.max(axis=0) - r.min(axis=0))) <= SETTLED_MOTION
 
 
 class GripController:

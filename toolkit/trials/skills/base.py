@@ -17,9 +17,13 @@ import numpy as np
 
 from toolkit.planning.plan import Step
 
-from ..controller import TrajectoryController
-from ..grip import GripController
+from ..controller import PHYSICS_HZ, TrajectoryController
+from ..grip import FingersSettled, GripController
 from ..monitor import RobotSensors
+
+# s: the longest a closing hand is given to come to rest on the handle (the time every
+# closing took before it ended on the fingers' encoders).
+CLOSE_TIME_MAX = 0.8
 
 
 def pose(p, R) -> np.ndarray:
@@ -170,9 +174,11 @@ class SkillContext:
         self.ctrl.follow(qs, seg_time=0.15)
 
     def close_hand(self, force: float | None = None) -> dict[str, float]:
-        """Close the fingers on what lies between them; the pads' normal forces (N)."""
+        """Close the fingers on what lies between them, until their encoders show them at
+        rest (FingersSettled) or CLOSE_TIME_MAX has passed; the pads' normal forces (N)."""
         self.grip.close(force)
-        self.ctrl.wait(0.8)
+        waited = self.ctrl.wait_until(FingersSettled(self.robot, PHYSICS_HZ), CLOSE_TIME_MAX)
+        self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
         return self.sensors.finger_forces()
 
 

@@ -30,6 +30,11 @@ JAMB_CLEARANCE = 0.12
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
 JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kept off the jamb
+# The palm's push round the hinge as one blend through its waypoints, peaking at this
+# fraction of the joints' data-sheet velocities (datasheets.md), and taking at least
+# PUSH_MIN_SEG_TIME (s) per waypoint (the stop-and-go push it replaces took 0.35 s at least).
+PUSH_PEAK_SPEED = 1.0
+PUSH_MIN_SEG_TIME = 0.2
 
 
 class Reposition(Skill):
@@ -194,7 +199,9 @@ class Push(Skill):
                 break
             q = qi
             qs.append(q)
-        ctrl.follow(qs, seg_time=0.35)
+        # One motion through the waypoints, not a stop at each: the leaf, pushed on and
+        # left to coast at every stop, is carried round at the joints' own pace.
+        ctrl.sweep(qs, min_time=PUSH_MIN_SEG_TIME * len(qs), peak=PUSH_PEAK_SPEED)
         ctrl.soft = False
         ctrl.wait(0.3)
         # Let go: back the hand off the leaf.

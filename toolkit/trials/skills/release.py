@@ -7,6 +7,8 @@ import numpy as np
 
 from toolkit.robot import gripper, model
 
+from ..controller import PHYSICS_HZ
+from ..grip import FingersSettled
 from .base import Skill, SkillContext
 
 RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
@@ -14,6 +16,10 @@ RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
 THUMB_CLEARANCE = 0.025
 # s over which a hand that pulled the door open backs off while its fingers open.
 OPEN_BACK_TIME = 0.3
+# s: the longest the hand is given to open before it backs off (a hand that pushed the door
+# backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
+# on top before the thumb's side slides clear.
+OPEN_TIME_MAX, THUMB_OPEN_TIME_MAX = 0.5, 0.3
 
 
 def tip_advance(ctx: SkillContext) -> float:
@@ -63,7 +69,10 @@ class Release(Skill):
             q, ok, _ = ctx.robot.solve_ik(back_T, ctrl.q_cmd, base_weight=50.0, restarts=1)
             if ok:
                 ctrl.move_to(q, min_time=OPEN_BACK_TIME, settle=0.0)
-        ctrl.wait(0.5 - OPEN_BACK_TIME if pulled else 0.5)
+        if pulled:
+            ctrl.wait(OPEN_TIME_MAX - OPEN_BACK_TIME)
+        else:
+            ctrl.wait_until(FingersSettled(ctx.robot, PHYSICS_HZ), OPEN_TIME_MAX)
         ctrl.soft = False
         T_now = ctx.plan_tcp()
         ctx.R_hand = np.eye(3)
@@ -95,7 +104,7 @@ class Release(Skill):
         toward its thumb's side (-TCP x: the hand closes thumb -> fingers along +x), clear
         of the grip; then the whole hand opens."""
         ctx.grip.open_fingers()
-        ctx.ctrl.wait(0.3)
+        ctx.ctrl.wait_until(FingersSettled(ctx.robot, PHYSICS_HZ), THUMB_OPEN_TIME_MAX)
         T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         clear = T.copy()
         clear[:3, 3] = T[:3, 3] - THUMB_CLEARANCE * T[:3, 0]

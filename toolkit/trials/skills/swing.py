@@ -22,7 +22,14 @@ from ..controller import PHYSICS_HZ
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
 
-SWING_RATE = 0.2  # rad/s, mean door speed while the base is carried round the hinge
+# rad/s, mean door speed while the base is carried round the hinge: in the first carry,
+# which takes the leaf out of its frame, and in those after it, the latch clear and the
+# leaf already turning with the hand (the pull's peak acceleration, pi^2/2 rate^2 over the
+# carry's angle, is then the leaf's inertia alone to the grip).
+SWING_RATE, SWING_RATE_OPEN = 0.2, 0.3
+# Past the first carry the joints may peak at this fraction of their data-sheet velocities
+# (datasheets.md): SWING_RATE_OPEN paces the carry, not the soft arm's own speed.
+CARRY_PEAK_SPEED = 1.0
 # The first part of a carried swing, after which the hinge axis is re-estimated from the
 # hand's path (rad), and the largest credible correction of the planned axis (m).
 HINGE_REFIT_ANGLE = math.radians(20.0)
@@ -149,14 +156,15 @@ def grip_axis_in_hand(ctx: SkillContext) -> np.ndarray:
     return np.asarray(ctx.R_hand, float).T @ axis
 
 
-def carry(ctx: SkillContext, c, k, angle: float) -> None:
+def carry(ctx: SkillContext, c, k, angle: float, rate: float = SWING_RATE) -> None:
     # About 4 deg per segment: the joint-space straight lines between the carried
-    # configurations then stay within a few millimetres of the arc. About 0.2 rad/s of
-    # door speed on average: slow enough at the start that the leaf, not a pressed push
-    # bar's spring, gives way to the first pull.
+    # configurations then stay within a few millimetres of the arc. `rate` (rad/s) of door
+    # speed on average; SWING_RATE in the first carry: slow enough at the start that the
+    # leaf, not a pressed push bar's spring, gives way to the first pull.
     n = max(2, int(math.ceil(math.degrees(angle) / 4.0)))
     comply = RadialYield(ctx, c, k, grip_axis_in_hand(ctx)) if ctx.hold == "contact" else None
-    ctx.ctrl.sweep(carried(ctx, c, k, angle, n), min_time=angle / SWING_RATE, offset=comply)
+    ctx.ctrl.sweep(carried(ctx, c, k, angle, n), min_time=angle / rate, offset=comply,
+                   peak=None if rate <= SWING_RATE else CARRY_PEAK_SPEED)
     if comply is not None and np.any(comply.shift):
         ctx.log("swing", f"the base yielded {1000 * float(np.linalg.norm(comply.shift)):.0f} mm along the leaf "
                          f"to the handle's push", radial_shift=float(np.linalg.norm(comply.shift)))
@@ -271,7 +279,7 @@ class Swing(Skill):
         for _ in range(max_carries(p["angle"])):
             part = min(HINGE_REFIT_ANGLE, rest)
             before = ctx.sensors.tcp_pose()
-            carry(ctx, c, k, part)
+            carry(ctx, c, k, part, SWING_RATE if rest >= p["angle"] else SWING_RATE_OPEN)
             rest -= part
             after = ctx.sensors.tcp_pose()
             _check_turning(ctx, abs(turn_about_vertical(before, after)), part, abs(turn_about_vertical(T0, after)))
