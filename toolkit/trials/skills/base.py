@@ -173,11 +173,16 @@ class SkillContext:
         self.planned_paths[what] = pts
         self.ctrl.follow(qs, seg_time=0.15)
 
+    def hand_settles(self, max_seconds: float) -> float:
+        """Wait until the hand's fingers, commanded to a new shape, are at rest (their
+        encoders, FingersSettled), max_seconds at most; the seconds waited."""
+        return self.ctrl.wait_until(FingersSettled(self.robot, PHYSICS_HZ), max_seconds)
+
     def close_hand(self, force: float | None = None) -> dict[str, float]:
         """Close the fingers on what lies between them, until their encoders show them at
         rest (FingersSettled) or CLOSE_TIME_MAX has passed; the pads' normal forces (N)."""
         self.grip.close(force)
-        waited = self.ctrl.wait_until(FingersSettled(self.robot, PHYSICS_HZ), CLOSE_TIME_MAX)
+        waited = self.hand_settles(CLOSE_TIME_MAX)
         self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
         return self.sensors.finger_forces()
 

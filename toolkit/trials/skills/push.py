@@ -33,7 +33,10 @@ JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kep
 # The palm's push round the hinge as one blend through its waypoints, peaking at this
 # fraction of the joints' data-sheet velocities (datasheets.md), and taking at least
 # PUSH_MIN_SEG_TIME (s) per waypoint (the stop-and-go push it replaces took 0.35 s at least).
-PUSH_PEAK_SPEED = 1.0
+# The folded fingers bear on the leaf beside the palm: peaking at the data-sheet velocities
+# (or at 0.785 of them) a push bar's push door (the standard set's s000003) pressed a finger
+# on it with 225 (172) N held, against the pads' 206 N limit; at 0.6, 55 N.
+PUSH_PEAK_SPEED = 0.6
 PUSH_MIN_SEG_TIME = 0.2
 
 

@@ -18,6 +18,9 @@ READY_SEED = np.array([0.0, 0.8, 0.0, -1.6, 0.0, -1.0, 0.0])
 STOW_SEED = np.array([0.0, -0.3, 0.0, 1.8, 0.0, -1.0, 0.0])
 REGRASP_OFFSETS = (-0.012, 0.012)  # m along the approach from the planned grasp point
 TOUCH = 0.5  # N on a pad: the finger touches
+# s: the longest a hand opening again for another grasp, and one opening for a palm press,
+# is waited for before it moves on (it moves on once its fingers are at rest, hand_settles).
+REOPEN_TIME_MAX, PRESS_OPEN_TIME_MAX = 0.4, 0.3
 # Grips the hand centres itself on after closing (centre_on_grip) before pulling a door open
 # by them: fixed handles and bars, which nothing turns afterwards (a push door's held swing
 # is short, and its arc leans the handle on the pads the other way). N of wrist force across
@@ -106,7 +109,7 @@ def regrasp(ctx: SkillContext, p, why: str) -> dict[str, float]:
     close again: after a slip or a grasp that missed. Returns the pads' forces."""
     ctx.regrasps += 1
     ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
-    ctx.ctrl.wait(0.4)
+    ctx.hand_settles(REOPEN_TIME_MAX)
     ctx.in_from_here(p["tcp_position"], p["tcp_orientation"], "regrasp", n=3)
     forces = ctx.close_hand()
     ctx.log("regrasp", f"{why}: the hand opened and closed again on the handle", forces=forces)
@@ -133,7 +136,7 @@ class Grasp(Skill):
             if touching_fingers(forces) >= 2:
                 break
             ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
-            ctx.ctrl.wait(0.4)
+            ctx.hand_settles(REOPEN_TIME_MAX)
             target = np.asarray(p["tcp_position"], float) + off * approach
             ctx.in_from_here(target, p["tcp_orientation"], "regrasp", n=3)
             forces = ctx.close_hand()
@@ -153,6 +156,6 @@ class Press(Skill):
 
     def run(self, ctx: SkillContext, p) -> None:
         ctx.grip.open("equilateral")
-        ctx.ctrl.wait(0.3)
+        ctx.hand_settles(PRESS_OPEN_TIME_MAX)
         ctx.in_from_here(p["tcp_position"], p["tcp_orientation"], "press")
         ctx.ctrl.soft = True

@@ -7,8 +7,6 @@ import numpy as np
 
 from toolkit.robot import gripper, model
 
-from ..controller import PHYSICS_HZ
-from ..grip import FingersSettled
 from .base import Skill, SkillContext
 
 RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
@@ -72,7 +70,7 @@ class Release(Skill):
         if pulled:
             ctrl.wait(OPEN_TIME_MAX - OPEN_BACK_TIME)
         else:
-            ctrl.wait_until(FingersSettled(ctx.robot, PHYSICS_HZ), OPEN_TIME_MAX)
+            ctx.hand_settles(OPEN_TIME_MAX)
         ctrl.soft = False
         T_now = ctx.plan_tcp()
         ctx.R_hand = np.eye(3)
@@ -104,7 +102,7 @@ class Release(Skill):
         toward its thumb's side (-TCP x: the hand closes thumb -> fingers along +x), clear
         of the grip; then the whole hand opens."""
         ctx.grip.open_fingers()
-        ctx.ctrl.wait_until(FingersSettled(ctx.robot, PHYSICS_HZ), THUMB_OPEN_TIME_MAX)
+        ctx.hand_settles(THUMB_OPEN_TIME_MAX)
         T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         clear = T.copy()
         clear[:3, 3] = T[:3, 3] - THUMB_CLEARANCE * T[:3, 0]

@@ -69,6 +69,7 @@ TEST_TRAVEL = 0.02  # m of the test pull or push along the door's opening direct
 # the frame; in twice the time the inertial part is a quarter.
 TEST_TIME = 0.8
 LATCH_TRIES = 2
+RETRY_OPEN_TIME_MAX = 0.3  # s at most for the hand to open before it turns back for another try
 SLIP_DISTANCE = 0.010  # m of the touch moving over the pads (its centroid jitters by a few mm as contacts come and go)
 SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # rad: a finger joint pushed open this far from the most closed it has been during the turn
@@ -163,7 +164,7 @@ class Unlatch(Skill):
                 # Back to where the turn began and take the handle again.
                 ctx.log("unlatch", "the door does not give: the hand turns back and grasps again")
                 ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
-                ctx.ctrl.wait(0.3)
+                ctx.hand_settles(RETRY_OPEN_TIME_MAX)
                 ctx.ctrl.move_to(start, settle=0.2)
                 regrasp(ctx, ctx.step("grasp").params, "latch still engaged")
         if ctx.hold == "contact" and not ctx.sensors.touching(1):
