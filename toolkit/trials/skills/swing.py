@@ -26,7 +26,7 @@ from .base import Skill, SkillContext, pose
 # which takes the leaf out of its frame, and in those after it, the latch clear and the
 # leaf already turning with the hand (the pull's peak acceleration, pi^2/2 rate^2 over the
 # carry's angle, is then the leaf's inertia alone to the grip).
-SWING_RATE, SWING_RATE_OPEN = 0.2, 0.3
+SWING_RATE, SWING_RATE_OPEN = 0.2, 0.25
 # Past the first carry the joints may peak at this fraction of their data-sheet velocities
 # (datasheets.md): SWING_RATE_OPEN paces the carry, not the soft arm's own speed.
 CARRY_PEAK_SPEED = 1.0
