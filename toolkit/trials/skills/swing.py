@@ -22,10 +22,11 @@ from ..controller import PHYSICS_HZ
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
 
-# rad/s, mean door speed while the base is carried round the hinge: in the first carry,
-# which takes the leaf out of its frame, and in those after it, the latch clear and the
-# leaf already turning with the hand (the pull's peak acceleration, pi^2/2 rate^2 over the
-# carry's angle, is then the leaf's inertia alone to the grip).
+# rad/s, mean door speed while the base is carried round the hinge: SWING_RATE in the first
+# carry, which takes the leaf out of its frame, SWING_RATE_OPEN in those after it, the latch
+# clear. A carry's cosine blend peaks at an acceleration of pi^2/2 rate^2 / angle, which the
+# grip must give the leaf: at 0.3 rad/s a lever (the standard set's s000030) slid out of the
+# hand in the third carry; at 0.25 it held.
 SWING_RATE, SWING_RATE_OPEN = 0.2, 0.25
 # Past the first carry the joints may peak at this fraction of their data-sheet velocities
 # (datasheets.md): SWING_RATE_OPEN paces the carry, not the soft arm's own speed.
