@@ -30,14 +30,6 @@ JAMB_CLEARANCE = 0.12
 # recess) and a link's radius beyond it.
 JAMB_DEPTH = 0.20
 JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kept off the jamb
-# The palm's push round the hinge as one blend through its waypoints, peaking at this
-# fraction of the joints' data-sheet velocities (datasheets.md), and taking at least
-# PUSH_MIN_SEG_TIME (s) per waypoint (the stop-and-go push it replaces took 0.35 s at least).
-# The folded fingers bear on the leaf beside the palm: peaking at the data-sheet velocities
-# (or at 0.785 of them) a push bar's push door (the standard set's s000003) pressed a finger
-# on it with 225 (172) N held, against the pads' 206 N limit; at 0.6, 55 N.
-PUSH_PEAK_SPEED = 0.6
-PUSH_MIN_SEG_TIME = 0.2
 
 
 class Reposition(Skill):
@@ -202,9 +194,7 @@ class Push(Skill):
                 break
             q = qi
             qs.append(q)
-        # One motion through the waypoints, not a stop at each: the leaf, pushed on and
-        # left to coast at every stop, is carried round at the joints' own pace.
-        ctrl.sweep(qs, min_time=PUSH_MIN_SEG_TIME * len(qs), peak=PUSH_PEAK_SPEED)
+        ctrl.follow(qs, seg_time=0.35)
         ctrl.soft = False
         ctrl.wait(0.3)
         # Let go: back the hand off the leaf.
