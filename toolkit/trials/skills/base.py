@@ -22,7 +22,10 @@ from ..grip import FingersSettled, GripController
 from ..monitor import RobotSensors
 
 # s: the longest a closing hand is given to come to rest on the handle (the time every
-# closing took before it ended on the fingers' encoders).
+# closing took before it ended on the fingers' encoders). A knob's grip, which turns it by the
+# pads' friction alone, is held that long whatever the encoders read: ended where its fingers
+# came to rest (0.10 s), the pads on seed 7's s000000 were pushed open at the turn's start
+# and its latch was not freed; held 0.8 s, the same grasp turned it.
 CLOSE_TIME_MAX = 0.8
 
 
@@ -180,8 +183,13 @@ class SkillContext:
 
     def close_hand(self, force: float | None = None) -> dict[str, float]:
         """Close the fingers on what lies between them, until their encoders show them at
-        rest (FingersSettled) or CLOSE_TIME_MAX has passed; the pads' normal forces (N)."""
+        rest (FingersSettled) or CLOSE_TIME_MAX has passed (a knob: CLOSE_TIME_MAX); the
+        pads' normal forces (N)."""
         self.grip.close(force)
+        if self.handle_type == "knob":
+            # (See CLOSE_TIME_MAX.)
+            self.ctrl.wait(CLOSE_TIME_MAX)
+            return self.sensors.finger_forces()
         waited = self.hand_settles(CLOSE_TIME_MAX)
         self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
         return self.sensors.finger_forces()
