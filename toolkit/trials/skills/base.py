@@ -25,7 +25,10 @@ from ..monitor import RobotSensors
 # closing took before it ended on the fingers' encoders). A knob's grip, which turns it by the
 # pads' friction alone, is held that long whatever the encoders read: ended where its fingers
 # came to rest (0.10 s), the pads on seed 7's s000000 were pushed open at the turn's start
-# and its latch was not freed; held 0.8 s, the same grasp turned it.
+# and its latch was not freed; held 0.8 s, the same grasp turned it. The hold-constraint
+# ablation keeps the fixed time too: its weld is made where the closing ends, and ended
+# early, a lever's swing (tests/test_trials.py, its rotation centre estimated off) was held
+# 82 mm back from its path.
 CLOSE_TIME_MAX = 0.8
 
 
@@ -183,10 +186,10 @@ class SkillContext:
 
     def close_hand(self, force: float | None = None) -> dict[str, float]:
         """Close the fingers on what lies between them, until their encoders show them at
-        rest (FingersSettled) or CLOSE_TIME_MAX has passed (a knob: CLOSE_TIME_MAX); the
-        pads' normal forces (N)."""
+        rest (FingersSettled) or CLOSE_TIME_MAX has passed (a knob, or under the constraint
+        hold: CLOSE_TIME_MAX); the pads' normal forces (N)."""
         self.grip.close(force)
-        if self.handle_type == "knob":
+        if self.handle_type == "knob" or self.hold != "contact":
             # (See CLOSE_TIME_MAX.)
             self.ctrl.wait(CLOSE_TIME_MAX)
             return self.sensors.finger_forces()
