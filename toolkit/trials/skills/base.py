@@ -17,9 +17,19 @@ import numpy as np
 
 from toolkit.planning.plan import Step
 
-from ..controller import TrajectoryController
-from ..grip import GripController
+from ..controller import PHYSICS_HZ, TrajectoryController
+from ..grip import FingersSettled, GripController
 from ..monitor import RobotSensors
+
+# s: the longest a closing hand is given to come to rest on the handle (the time every
+# closing took before it ended on the fingers' encoders). A knob's grip, which turns it by the
+# pads' friction alone, is held that long whatever the encoders read: ended where its fingers
+# came to rest (0.10 s), the pads on seed 7's s000000 were pushed open at the turn's start
+# and its latch was not freed; held 0.8 s, the same grasp turned it. The hold-constraint
+# ablation keeps the fixed time too: its weld is made where the closing ends, and ended
+# early, a lever's swing (tests/test_trials.py, its rotation centre estimated off) was held
+# 82 mm back from its path.
+CLOSE_TIME_MAX = 0.8
 
 
 def pose(p, R) -> np.ndarray:
@@ -172,10 +182,22 @@ class SkillContext:
         self.planned_paths[what] = pts
         self.ctrl.follow(qs, seg_time=0.15)
 
+    def hand_settles(self, max_seconds: float) -> float:
+        """Wait until the hand's fingers, commanded to a new shape, are at rest (their
+        encoders, FingersSettled), max_seconds at most; the seconds waited."""
+        return self.ctrl.wait_until(FingersSettled(self.robot, PHYSICS_HZ), max_seconds)
+
     def close_hand(self, force: float | None = None) -> dict[str, float]:
-        """Close the fingers on what lies between them; the pads' normal forces (N)."""
+        """Close the fingers on what lies between them, until their encoders show them at
+        rest (FingersSettled) or CLOSE_TIME_MAX has passed (a knob, or under the constraint
+        hold: CLOSE_TIME_MAX); the pads' normal forces (N)."""
         self.grip.close(force)
-        self.ctrl.wait(0.8)
+        if self.handle_type == "knob" or self.hold != "contact":
+            # (See CLOSE_TIME_MAX.)
+            self.ctrl.wait(CLOSE_TIME_MAX)
+            return self.sensors.finger_forces()
+        waited = self.hand_settles(CLOSE_TIME_MAX)
+        self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
         return self.sensors.finger_forces()
 
 

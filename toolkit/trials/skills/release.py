@@ -27,6 +27,10 @@ DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 FOLLOW_BACK, FOLLOW_TIME, FOLLOW_SETTLE = 0.03, 0.2, 0.3
 FOLLOW_SHARE = 0.75  # of FOLLOW_BACK the touch must move with the hand: a bar's stroke is less
 PRESS_READINGS = 12
+# s: the longest the hand is given to open before it backs off (a hand that pushed the door
+# backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
+# on top before the thumb's side slides clear.
+OPEN_TIME_MAX, THUMB_OPEN_TIME_MAX = 0.5, 0.3
 
 
 def tip_advance(ctx: SkillContext) -> float:
@@ -79,8 +83,11 @@ class Release(Skill):
             q, ok, _ = ctx.robot.solve_ik(back_T, ctrl.q_cmd, base_weight=50.0, restarts=1)
             if ok:
                 ctrl.move_to(q, min_time=OPEN_BACK_TIME, settle=0.0)
-        # (The fingers' 0.5 s to open, in which the door on the hand was felt for.)
-        ctrl.wait(0.5 - OPEN_BACK_TIME if pulled else max(0.5 - (ctrl.t - opened), 0.0))
+        # (The fingers' OPEN_TIME_MAX to open, in which the door on the hand was felt for.)
+        if pulled:
+            ctrl.wait(OPEN_TIME_MAX - OPEN_BACK_TIME)
+        else:
+            ctx.hand_settles(max(OPEN_TIME_MAX - (ctrl.t - opened), 0.0))
         ctrl.soft = False
         T_now = ctx.plan_tcp()
         ctx.R_hand = np.eye(3)
@@ -153,7 +160,7 @@ class Release(Skill):
         toward its thumb's side (-TCP x: the hand closes thumb -> fingers along +x), clear
         of the grip; then the whole hand opens."""
         ctx.grip.open_fingers()
-        ctx.ctrl.wait(0.3)
+        ctx.hand_settles(THUMB_OPEN_TIME_MAX)
         T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         clear = T.copy()
         clear[:3, 3] = T[:3, 3] - THUMB_CLEARANCE * T[:3, 0]

@@ -89,6 +89,7 @@ SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.
 # push began (0.97 to 0.84 rad in 0.3 s on s000032); turning on, they drag it forward with
 # their sliding friction. 10 deg did not keep it out of the latch there, 20 did.
 TEST_TURN_ON = math.radians(20.0)
+RETRY_OPEN_TIME_MAX = 0.3  # s at most for the hand to open before it turns back for another try
 SLIP_DISTANCE = 0.010  # m of the touch moving over the pads (its centroid jitters by a few mm as contacts come and go)
 SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
 # rad: a finger joint pushed open this far from the most closed it has been during the turn
@@ -196,7 +197,7 @@ class Unlatch(Skill):
                 # Back to where the turn began and take the handle again.
                 ctx.log("unlatch", "the door does not give: the hand turns back and grasps again")
                 ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
-                ctx.ctrl.wait(0.3)
+                ctx.hand_settles(RETRY_OPEN_TIME_MAX)
                 ctx.ctrl.move_to(start, settle=0.2)
                 regrasp(ctx, ctx.step("grasp").params, "latch still engaged")
         if ctx.hold == "contact" and not ctx.sensors.touching(1):
