@@ -284,11 +284,22 @@ def test_a_lever_whose_door_gives_to_the_test_pull_is_not_taken_back(monkeypatch
     handle's going with the hand, the first test gives and the door is pulled open. Every
     try turns to the limit here, as then: a first try to a lever's usual travel leaves this
     lever short of its stop, where it springs back below its unlatch angle before the test
-    moves the leaf, and the test after it rightly holds."""
+    moves the leaf, and the test after it rightly holds. The perception places the grasp as
+    it did then, with the library's depth offsets taken as measured (parameters.noise_depth
+    off): with them moved to the scan's noise, the hand turns this lever only to 0.32 rad, short
+    of its 0.58 rad unlatch angle, and no test pull is reached."""
+    from toolkit.recognition.config import load_pipeline_config
+    from toolkit.recognition.library import VFHLibrary
+    from toolkit.recognition.pipeline import DEFAULT_LIBRARY, DoorPipeline
+    from toolkit.trials.plugins import PipelinePerception
     from toolkit.trials.skills.unlatch import LATCH_TRIES, Unlatch
     monkeypatch.setattr(Unlatch, "_limits", staticmethod(lambda ctx, p: [p["max_angle"]] * LATCH_TRIES))
+    cfg = load_pipeline_config()
+    cfg = cfg.model_copy(update={"parameters": cfg.parameters.model_copy(update={"noise_depth": False})})
+    perception = PipelinePerception(DoorPipeline(cfg, VFHLibrary.load(DEFAULT_LIBRARY)))
     spec = _spec("s000023")
-    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0,
+                  perception=perception)
     tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
     assert tests, [e["message"] for e in r.events]
     from generators.scene.urdf import build_scene_model
