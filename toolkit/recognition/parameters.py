@@ -244,7 +244,6 @@ def knob_depth(rc_t: np.ndarray, gp_t: np.ndarray, size: float,
     return rc_t, gp_t
 
 
-
 def noise_depth(entry_sigma: np.ndarray, sigma: float, curve: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
     """(the share (k,) m of each entry's depth offset that its own noise made, the share the
     query's noise makes) for templates measured behind a front face that stands prouder of

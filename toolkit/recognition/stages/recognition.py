@@ -82,7 +82,8 @@ class RecognitionStage:
 
     def uncalibrated(self, obs: Observation, margin: bool = True) -> tuple[Classification, float]:
         """(the recogniser's label and score, unless the handle piece is too long for it
-        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends): then the most probable type it can be (the size alone deciding when it leaves
+        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends):
+        then the most probable type it can be (the size alone deciding when it leaves
         one type: size_gate.given), or UNKNOWN with the reason; the
         label's probability margin over the next type it can be (calibration.margin_of), the
         score when the recogniser has no probabilities, NaN when not asked for)."""
