@@ -95,7 +95,7 @@ def test_a_short_bar_on_two_feet_taken_for_a_lever_is_a_pull_handle(observations
     assert observations["bar"].cuboid.extents[0] < prior("rotatable.max_span")
     c = _stage().run(observations["bar"])
     assert (c.label, c.score) == ("pull_handle", pytest.approx(0.08))
-    # Off, the classifier's confident lever stands (main's answer).
+    # Off, the classifier's confident lever stands (the answer without the check).
     assert _stage(share=None).run(observations["bar"]).label == "lever"
 
 
