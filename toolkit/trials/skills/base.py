@@ -195,9 +195,9 @@ class SkillContext:
         if self.handle_type == "knob" or self.hold != "contact":
             # (See CLOSE_TIME_MAX.)
             self.ctrl.wait(CLOSE_TIME_MAX)
-            return self.sensors.finger_forces()
-        waited = self.hand_settles(CLOSE_TIME_MAX)
-        self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
+        else:
+            waited = self.hand_settles(CLOSE_TIME_MAX)
+            self.log("hand", f"the fingers came to rest after {waited:.2f} s", waited=waited)
         return self.sensors.finger_forces()
 
 

@@ -155,6 +155,12 @@ def _about_spindle(ctx: SkillContext, p, x: np.ndarray, R: np.ndarray, angle: fl
     return pose(pos[-1], rot[-1])
 
 
+def _count_grip_gave(ctx: SkillContext, turned: float) -> None:
+    """A turn whose grip gave on the knob (TurnReport.grip_gave) counted as a slip."""
+    ctx.slips += 1
+    ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
+
+
 class Unlatch(Skill):
     name = "unlatch"
 
@@ -363,8 +369,7 @@ class Unlatch(Skill):
                                "by the hand, no stop felt", turned=turned, stop_felt=False, upto=upto)
             if gave:
                 report.grip_gave = True
-                ctx.slips += 1
-                ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
+                _count_grip_gave(ctx, turned)
             return report
         # Stop pressing on whatever holds the hand: the command goes back to where it is.
         ctrl.q_cmd = sensors.joint_positions()
@@ -382,8 +387,7 @@ class Unlatch(Skill):
                            f"fingers pushed open {math.degrees(yielded):.1f} deg)",
                 turned=turned, followed=followed, stop_felt=report.stop_felt, grip_gave=report.grip_gave, upto=upto)
         if report.grip_gave:
-            ctx.slips += 1
-            ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
+            _count_grip_gave(ctx, turned)
         return report
 
     # --- the test ---------------------------------------------------------------------------
