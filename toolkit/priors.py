@@ -121,6 +121,12 @@ _prior("lever.free_ends", 1, "count",
        "a lever handle's grip has one end over the bare leaf, its free end; its rose or back plate is centred "
        "on the spindle at the other (pull bars stand on a foot or leg at each end, knobs in a rose all round, "
        "push bars between two end housings)", _CATALOGUE_ROSES)
+_prior("knob.round", 1, "count",
+       "a knob is a body of revolution about its spindle: its grip (the part standing proudest of the leaf) "
+       "is as wide every way across the spindle, where a lever's grip runs away from its spindle across it",
+       "what a knob is, as EN 1906 tells knobs from lever handles (a knob turned by a grip all round it, a "
+       "lever by an arm at right angles to the spindle); survey of catalogue knobs: ball, tulip, cylinder and "
+       "mushroom shapes, all turned (bodies of revolution)")
 _prior("rose.end_inside", 0.03, "m",
        "how far inside a lever grip's end its rose reaches (the rose is centred on the spindle, under the "
        "grip)", _CATALOGUE_ROSES)

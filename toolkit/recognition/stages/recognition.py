@@ -16,6 +16,7 @@ from ..matcher import UNKNOWN
 from ..recognisers import make_recogniser
 from ..mount_ends import mounting_types
 from ..records import Observation
+from ..roundness import ROUND, grip_elongation, round_allows
 from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types
 
 
@@ -82,7 +83,8 @@ class RecognitionStage:
 
     def uncalibrated(self, obs: Observation, margin: bool = True) -> tuple[Classification, float]:
         """(the recogniser's label and score, unless the handle piece is too long for it
-        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends):
+        (size_gate), shows a mounting at both ends, which rules out a lever (mount_ends), or a
+        grip longer than wide, which rules out a knob (roundness):
         then the most probable type it can be (the size alone deciding when it leaves
         one type: size_gate.given), or UNKNOWN with the reason; the
         label's probability margin over the next type it can be (calibration.margin_of), the
@@ -98,6 +100,8 @@ class RecognitionStage:
         horizontal = abs(float(obs.cuboid.rotation[:, 0] @ np.asarray(obs.up, dtype=np.float64))) < HORIZONTAL_COS
         mounted = mounting_types(getattr(obs, "mount_ends", None), self._both_ends_share)
         allowed = possible_types(span, sigma, horizontal, mounted)
+        elongation, footprint = _grip_shape(obs)
+        allowed = round_allows(elongation, sigma, footprint, allowed)
         if label in allowed and label in ROTATABLE and getattr(obs.handle, "clipped", False):
             # A piece running out of view is longer than it shows, by how much the view cannot
             # tell: the classifier's leftovers on the bars are no evidence for one either (the
@@ -114,9 +118,22 @@ class RecognitionStage:
             other, p = gate(got[0], got[1][0], allowed) if got is not None else (None, 0.0)
             if other is None:
                 why = (f"both its ends show a mounting, which no {label} has" if label not in mounted
+                       else f"its grip is longer than wide, which no {label} is" if label in ROUND
+                       and label in possible_types(span, sigma, horizontal, mounted)
                        else f"the handle is {span:.2f} m long, longer than any {label}")
                 return Classification(UNKNOWN, 0.0, f"{why} (toolkit/priors.py), and no other type fits"), math.nan
             label, score = other, p
         if not margin:
             return Classification(label, score), math.nan
         return Classification(label, score), score if got is None else margin_of(got[0], got[1][0], label, allowed)
+
+
+def _grip_shape(obs: Observation) -> tuple[float, float]:
+    """(roundness.grip_elongation of the observation's handle, one pixel's size at it (m, 0 for
+    a cloud that is not organised)); (NaN, 0) for a handle without points."""
+    handle = obs.handle
+    if getattr(handle, "points", None) is None or getattr(handle, "heights", None) is None:
+        return math.nan, 0.0
+    foot = max(float(obs.cuboid.center[2]), 0.0) * obs.pixel_pitch()
+    foot = foot if math.isfinite(foot) else 0.0
+    return grip_elongation(handle.points, handle.heights, obs.door.normal, foot), foot
