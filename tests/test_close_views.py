@@ -174,3 +174,23 @@ def test_a_clipped_piece_longer_than_any_lever_is_still_gated_by_its_size():
     stage = RecognitionStage(config=None, library=[object()])
     stage._recogniser = _Stub(stage.library, np.array([0.015, 0.946, 0.036, 0.002]))
     assert stage.run(_Obs(0.61, upright=False, clipped=True)).label == "push_bar"
+
+
+@pytest.mark.parametrize("label", ["lever", "knob", "pull_handle", "push_bar"])
+def test_a_clipped_piece_smaller_than_any_handle_is_no_type(label):
+    """A piece running out of view that is smaller than the smallest handle of any type
+    (`handle.min_span`, less the noise's widening) cannot tell its type, whatever the
+    classifier's label; the same piece seen whole keeps it, and a clipped piece of the smallest
+    handle's size keeps a bar's label."""
+    stage = RecognitionStage(config=None, library=[object()])
+    i = ["knob", "lever", "pull_handle", "push_bar"].index(label)
+    proba = np.full(4, 0.01)
+    proba[i] = 0.97
+    stage._recogniser = _Stub(stage.library, proba)
+    stage._recogniser.predict = lambda d, f, colour=True: (np.array([label]), np.array([0.97]))
+    small = 0.5 * prior("handle.min_span")
+    c = stage.run(_Obs(small, upright=True, clipped=True))
+    assert c.label == UNKNOWN and c.score == 0.0 and "smaller than any handle" in c.reason
+    assert stage.run(_Obs(small, upright=True)).label == label
+    if label in ("pull_handle", "push_bar"):
+        assert stage.run(_Obs(prior("handle.min_span"), upright=label == "pull_handle", clipped=True)).label == label

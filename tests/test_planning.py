@@ -452,6 +452,44 @@ def test_look_pose_centred_on_the_handle(htype, side):
     assert np.isclose(float((cam[:3, 3] - np.asarray(gt["grasp_point"])) @ lateral), 0.0, atol=1e-6)
 
 
+def _sees(pose, points, margin_px: int = 8) -> bool:
+    """The world points (N, 3) project inside INTR's image, margin_px from its border, from
+    the camera of the base pose (the pinhole model of INTR)."""
+    cam = _camera_at(pose)
+    pc = (np.asarray(points, float) - cam[:3, 3]) @ cam[:3, :3]
+    if np.any(pc[:, 2] <= 0.0):
+        return False
+    u = INTR.fx * pc[:, 0] / pc[:, 2] + INTR.cx
+    v = INTR.fy * pc[:, 1] / pc[:, 2] + INTR.cy
+    return bool(np.all((u >= margin_px) & (u <= INTR.width - 1 - margin_px)
+                       & (v >= margin_px) & (v <= INTR.height - 1 - margin_px)))
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_the_closer_look_stands_back_until_all_of_a_long_handle_fits_its_view(side):
+    """A pull bar of 1.1 m up the leaf is taller than the view at the look distance (480 px at
+    f = 525 px span 1.14 m at 1.25 m, tilted 15 deg down from a camera 1.3 m up): the closer
+    look faces the bar from farther, where its ends are in view; a short handle keeps the
+    usual look; and no look closer than the first one holds the bar: none."""
+    gt, view, T_wc = _view("pull_handle", "push", side)
+    mount = _base_camera_mount()
+    short = {**view, "status": "ok", "length": 0.15}
+    pose, d = look.whole_handle_pose(short, T_wc, mount, _sees, farthest=2.0)
+    assert d == look.LOOK_DISTANCE and pose == look.look_base_pose(short, T_wc, mount)
+    long = {**view, "status": "ok", "length": 1.1}
+    pose, d = look.whole_handle_pose(long, T_wc, mount, _sees, farthest=2.5)
+    assert look.LOOK_DISTANCE < d <= 2.5
+    cam = _camera_at(pose)
+    n, g = np.asarray(gt["door_plane_normal"]), np.asarray(gt["grasp_point"])
+    assert np.isclose((cam[:3, 3] - np.asarray(gt["door_plane_point"])) @ n, d, atol=1e-6)
+    assert np.isclose(float((cam[:3, 3] - g) @ np.cross(UP, n)), 0.0, atol=1e-6)  # facing the bar
+    ends = g + np.outer([0.55, -0.55], UP)
+    assert _sees(pose, ends)
+    nearer = look.look_base_pose(long, T_wc, mount, distance=d - look.LOOK_STEP, toward_middle=False)
+    assert not _sees(nearer, ends)
+    assert look.whole_handle_pose(long, T_wc, mount, _sees, farthest=look.LOOK_DISTANCE + 0.05)[0] is None
+
+
 def test_looks_disagree_only_when_both_saw_a_handle_of_another_type():
     a = {"status": "ok", "type": "pull_handle", "grasp_point": [0.0, 0.0, 1.0]}
     assert look.types_disagree(a, {**a, "type": "lever"})

@@ -114,6 +114,12 @@ _prior("rotatable.max_span", 0.30, "m",
        "no published figure (EN 1906 and DIN 18255 specify tests and spindles, not lengths); survey of "
        "catalogue lever handles, knobs and long back plates (the catalogue ranges of "
        "generators/handles/catalogue.md), with margin")
+_prior("handle.min_span", 0.04, "m",
+       "no handle spans less than this in the door plane: knobs, the smallest, are 40-80 mm across (levers "
+       "reach 0.07-0.18 m, pull handles and push bars are longer still)",
+       "no published figure (EN 1906 and DIN 18255 specify tests and spindles, not sizes); survey of catalogue "
+       "knobs: 2 1/4 in (57 mm) across is the common size, 40 mm the smallest sold (generators/handles/"
+       "catalogue.md)")
 _prior("rose.half_width", 0.025, "m",
        "half the width of the region either side of a handle's axis where its rose or back plate shows "
        "(roses are 2.5-3.2 cm in radius)", _CATALOGUE_ROSES)

@@ -33,6 +33,10 @@ HANDLE_TO_DOOR_MIDDLE = 0.40
 # Kinect's 57 x 43 deg field of view then spans about 0.6 m more across and 0.45 m more
 # up and down at the door (a long pull handle seen from near runs out of the view).
 STEP_BACK = 0.6
+# m the closer look backs off by, step by step, when the whole handle the first look saw would
+# not fit its view (a pull bar running up the leaf is longer than the view is tall at
+# LOOK_DISTANCE, and a piece of it, a foot or a leg, reads as a knob or a lever).
+LOOK_STEP = 0.1
 # A leaf's edges are vertical; an edge fit leaning more than this is a wrong fit (good fits
 # lean less than 2 deg, the sensor's noise at 2 m).
 HINGE_TILT_MAX = math.radians(3.0)
@@ -102,6 +106,46 @@ def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base
     off = np.array([cy * Tbc[0, 3] - sy * Tbc[1, 3], sy * Tbc[0, 3] + cy * Tbc[1, 3]])
     cam_xy = c[:2] + distance * n[:2]
     return float(cam_xy[0] - off[0]), float(cam_xy[1] - off[1]), float(yaw)
+
+
+def handle_reach(record: Mapping[str, Any] | None, T_world_camera: np.ndarray) -> np.ndarray | None:
+    """(5, 3) world points the handle of a record may cover: its grasp point, and half its
+    `length` from it up, down and either way across the leaf, whichever way the handle runs in
+    the door plane. None without a usable record, a length or a door plane."""
+    if not usable(record) or record.get("length") is None or record.get("door_plane_normal") is None:
+        return None
+    T = np.asarray(T_world_camera, float)
+    g = T[:3, :3] @ np.asarray(record["grasp_point"], float) + T[:3, 3]
+    n = T[:3, :3] @ np.asarray(record["door_plane_normal"], float)
+    up = np.array([0.0, 0.0, 1.0])
+    across = np.cross(up, n)
+    if np.linalg.norm(across) < 1e-6:
+        return None
+    half = 0.5 * float(record["length"])
+    dirs = np.stack([np.zeros(3), up, -up, _unit(across), -_unit(across)])
+    return g + half * dirs
+
+
+def whole_handle_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base_camera: np.ndarray,
+                      fits, farthest: float) -> tuple[tuple[float, float, float] | None, float]:
+    """(base pose, distance): where the closer look stands so that all of the handle the
+    record saw is in its view. fits(pose, points) -> bool: the world points (handle_reach) in
+    the camera's view from that base pose (its field of view, with a margin). The default look
+    (look_base_pose at LOOK_DISTANCE) when the handle fits there or the record gives no reach;
+    else facing the handle itself, from LOOK_DISTANCE and then LOOK_STEP farther each time up
+    to `farthest` (m from the door plane, the first look's own distance); (None, farthest) when
+    it fits from none of them, and the first look, which held the whole handle, stays."""
+    pose = look_base_pose(record, T_world_camera, T_base_camera)
+    reach = handle_reach(record, T_world_camera)
+    if pose is None or reach is None or fits(pose, reach):
+        return pose, LOOK_DISTANCE
+    d = LOOK_DISTANCE
+    while d <= farthest:
+        pose = look_base_pose(record, T_world_camera, T_base_camera, distance=d, toward_middle=False)
+        if pose is not None and fits(pose, reach):
+            return pose, d
+        d += LOOK_STEP
+    return None, farthest
 
 
 def types_disagree(first: Mapping[str, Any] | None, second: Mapping[str, Any] | None) -> bool:

@@ -1,11 +1,14 @@
-"""Which handle types a handle piece of a given size and orientation can be.
+"""Which handle types a handle piece of a given size and orientation can be, and whether a
+piece cut by the view is too small to be any.
 
 A recogniser learns sizes from its library; a piece longer than any lever or knob sold (a
 push bar seen close, clipped by the image, whose visible stretch looks like a lever's grip)
 can still get a lever's label, and a long pull bar running up the leaf a push bar's. The gate
 takes the catalogue's bounds (toolkit/priors.py, `rotatable.max_span`,
 `pull_handle.max_horizontal_length`, `push_bar.band_half_width`) over the piece's measured
-span, widened by the depth noise's effect on it.
+span, widened by the depth noise's effect on it. A piece that runs out of view is longer than
+it shows, so its span bounds the handle's from below only: the upper bounds still rule types
+out, and a piece under the smallest handle's size (`handle.min_span`) is no type at all.
 """
 from __future__ import annotations
 
@@ -39,6 +42,13 @@ def possible_types(span: float, sigma: float, horizontal: bool = False,
             continue
         out.append(t)
     return tuple(out)
+
+
+def too_small(span: float, sigma: float) -> bool:
+    """A handle piece of in-plane span `span` (m) is smaller than any whole handle
+    (`handle.min_span`), less SPAN_NOISE_K σ at each end for the depth noise σ (m) at the piece:
+    a piece cut by the view this small cannot tell its type (a bar's foot, a lever's tip)."""
+    return span < prior("handle.min_span") - 2.0 * SPAN_NOISE_K * max(float(sigma), 0.0)
 
 
 def given(classes: np.ndarray, proba: np.ndarray, allowed: tuple[str, ...]) -> np.ndarray:

@@ -83,6 +83,8 @@ def sample_start_pose(spec: SceneSpec, seed: int, attempt: int = 0) -> tuple[flo
     return float(x), float(-dist), float(yaw)
 
 
+# px a handle keeps from the image's border to count as in view (start pose, closer look).
+VIEW_MARGIN_PX = 8
 START_TRIES = 50  # start poses drawn until the robot's camera sees the door's edges and handle
 
 
@@ -94,7 +96,7 @@ def choose_start_pose(spec: SceneSpec, seed: int, model, robot: Robot, intr: Int
     must = view_check_points(model, spec)
     for attempt in range(START_TRIES):
         pose = sample_start_pose(spec, seed, attempt)
-        if in_view(robot.camera_pose(robot.home_configuration(pose)), intr, sensor, must, margin_px=8):
+        if in_view(robot.camera_pose(robot.home_configuration(pose)), intr, sensor, must, margin_px=VIEW_MARGIN_PX):
             return pose
     return sample_start_pose(spec, seed, 0)
 
@@ -309,7 +311,11 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
     robot = ex.robot
     T_w1 = np.asarray(res.scan["T_world_camera"])
     T_base_camera = np.linalg.solve(robot.link_pose("base_link"), T_w1)
-    pose = look.look_base_pose(first, T_w1, T_base_camera)
+    pose = _closer_pose(ex, first, T_w1, T_base_camera, intr, cfg)
+    if pose is None and look.usable(first) and first.get("door_plane_normal") is not None:
+        ex.log("look", f"the {first['type']} the first look saw ({first['length']:.2f} m) fits no closer view: "
+                       "no second look")
+        return first
     if pose is None and not look.usable(first):
         # Neither door nor handle made out: a view cut by the field of view (a long handle
         # from near). Back the base off along its heading and look again, wider.
@@ -325,7 +331,7 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
                        f"{wider['status']} {wider.get('type')}")
         first, T_w1 = wider, np.asarray(scan0["T_world_camera"])
         res.scan = scan0
-        pose = look.look_base_pose(first, T_w1, T_base_camera)
+        pose = _closer_pose(ex, first, T_w1, T_base_camera, intr, cfg)
     if pose is None:
         ex.log("look", "no door plane in the first look: no second look")
         return first
@@ -358,6 +364,28 @@ def _second_look(ex: Executor, first: dict[str, Any], res: TrialResult, scene, i
     ex.log("look", f"planning from: {how}")
     res.scan = scan
     return merged
+
+
+def _closer_pose(ex: Executor, first: dict[str, Any], T_w1: np.ndarray, T_base_camera: np.ndarray,
+                 intr: Intrinsics, cfg: DatasetConfig) -> tuple[float, float, float] | None:
+    """The base pose of the closer look (look.whole_handle_pose): all of the handle the first
+    look saw in the mast sensor's view, VIEW_MARGIN_PX from its border, no farther from the
+    door than the first look stood; None without a door plane or when no such view is closer."""
+    sensor = _mast_sensor(cfg)
+
+    def fits(pose, points) -> bool:
+        q = ex.q_cmd.copy()
+        q[ex.robot.base_q] = pose
+        return in_view(ex.robot.camera_pose(q), intr, sensor, points, margin_px=VIEW_MARGIN_PX)
+
+    if first is None or first.get("door_plane_normal") is None:
+        return None
+    farthest = abs(float(np.dot(first["door_plane_normal"], first["door_plane_point"])))
+    pose, distance = look.whole_handle_pose(first, T_w1, T_base_camera, fits, farthest)
+    if pose is not None and distance > look.LOOK_DISTANCE:
+        ex.log("look", f"the {first['type']} the first look saw ({first['length']:.2f} m) fits the view from "
+                       f"{distance:.2f} m, facing it")
+    return pose
 
 
 def _look_from(ex: Executor, pose, res: TrialResult, scene, intr: Intrinsics, cfg: DatasetConfig,

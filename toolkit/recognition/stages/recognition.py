@@ -16,7 +16,7 @@ from ..matcher import UNKNOWN
 from ..recognisers import make_recogniser
 from ..mount_ends import mounting_types
 from ..records import Observation
-from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types
+from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types, too_small
 
 
 @dataclass
@@ -82,7 +82,8 @@ class RecognitionStage:
 
     def uncalibrated(self, obs: Observation, margin: bool = True) -> tuple[Classification, float]:
         """(the recogniser's label and score, unless the handle piece is too long for it
-        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends):
+        (size_gate) or shows a mounting at both ends, which rules out a lever (mount_ends), or
+        runs out of view (a lever or knob label, or any label on a piece smaller than any handle):
         then the most probable type it can be (the size alone deciding when it leaves
         one type: size_gate.given), or UNKNOWN with the reason; the
         label's probability margin over the next type it can be (calibration.margin_of), the
@@ -98,7 +99,12 @@ class RecognitionStage:
         horizontal = abs(float(obs.cuboid.rotation[:, 0] @ np.asarray(obs.up, dtype=np.float64))) < HORIZONTAL_COS
         mounted = mounting_types(getattr(obs, "mount_ends", None), self._both_ends_share)
         allowed = possible_types(span, sigma, horizontal, mounted)
-        if label in allowed and label in ROTATABLE and getattr(obs.handle, "clipped", False):
+        clipped = getattr(obs.handle, "clipped", False)
+        if clipped and too_small(span, sigma):
+            return Classification(UNKNOWN, 0.0, f"the handle runs out of view at the image's border: its visible "
+                                                f"{span:.3f} m is smaller than any handle (toolkit/priors.py), "
+                                                f"too little to tell its type"), math.nan
+        if label in allowed and label in ROTATABLE and clipped:
             # A piece running out of view is longer than it shows, by how much the view cannot
             # tell: the classifier's leftovers on the bars are no evidence for one either (the
             # score calibration, fitted on whole handles, reads them as it reads a whole bar's).
