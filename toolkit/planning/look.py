@@ -21,6 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..geometry.vectors import unit as _unit
+from ..priors import prior
 from ..recognition.fields import DIRECTION_FIELDS, POINT_FIELDS
 
 # m, camera to the door plane for the second look: both edges of a 1.1 m leaf in the
@@ -111,7 +112,8 @@ def look_base_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base
 def handle_reach(record: Mapping[str, Any] | None, T_world_camera: np.ndarray) -> np.ndarray | None:
     """(5, 3) world points the handle of a record may cover: its grasp point, and half its
     `length` from it up, down and either way across the leaf, whichever way the handle runs in
-    the door plane. None without a usable record, a length or a door plane."""
+    the door plane (a push bar runs across the leaf: up and down only its band's half height,
+    `push_bar.band_half_width`). None without a usable record, a length or a door plane."""
     if not usable(record) or record.get("length") is None or record.get("door_plane_normal") is None:
         return None
     T = np.asarray(T_world_camera, float)
@@ -122,8 +124,8 @@ def handle_reach(record: Mapping[str, Any] | None, T_world_camera: np.ndarray) -
     if np.linalg.norm(across) < 1e-6:
         return None
     half = 0.5 * float(record["length"])
-    dirs = np.stack([np.zeros(3), up, -up, _unit(across), -_unit(across)])
-    return g + half * dirs
+    tall = prior("push_bar.band_half_width") if record["type"] == "push_bar" else half
+    return g + np.stack([np.zeros(3), tall * up, -tall * up, half * _unit(across), -half * _unit(across)])
 
 
 def whole_handle_pose(record: Mapping[str, Any], T_world_camera: np.ndarray, T_base_camera: np.ndarray,
