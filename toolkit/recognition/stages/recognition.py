@@ -17,7 +17,7 @@ from ..recognisers import make_recogniser
 from ..mount_ends import mounting_types
 from ..records import Observation
 from ..roundness import ROUND, grip_elongation, round_allows
-from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types
+from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types, too_small
 
 
 @dataclass
@@ -83,8 +83,9 @@ class RecognitionStage:
 
     def uncalibrated(self, obs: Observation, margin: bool = True) -> tuple[Classification, float]:
         """(the recogniser's label and score, unless the handle piece is too long for it
-        (size_gate), shows a mounting at both ends, which rules out a lever (mount_ends), or a
-        grip longer than wide, which rules out a knob (roundness):
+        (size_gate), shows a mounting at both ends, which rules out a lever (mount_ends), a
+        grip longer than wide, which rules out a knob (roundness), or runs out of view (a lever or
+        knob label, or any label on a piece smaller than any handle):
         then the most probable type it can be (the size alone deciding when it leaves
         one type: size_gate.given), or UNKNOWN with the reason; the
         label's probability margin over the next type it can be (calibration.margin_of), the
@@ -102,7 +103,12 @@ class RecognitionStage:
         allowed = possible_types(span, sigma, horizontal, mounted)
         elongation, footprint = _grip_shape(obs)
         allowed = round_allows(elongation, sigma, footprint, allowed)
-        if label in allowed and label in ROTATABLE and getattr(obs.handle, "clipped", False):
+        clipped = getattr(obs.handle, "clipped", False)
+        if clipped and too_small(span, sigma):
+            return Classification(UNKNOWN, 0.0, f"the handle runs out of view at the image's border: its visible "
+                                                f"{span:.3f} m is smaller than any handle (toolkit/priors.py), "
+                                                f"too little to tell its type"), math.nan
+        if label in allowed and label in ROTATABLE and clipped:
             # A piece running out of view is longer than it shows, by how much the view cannot
             # tell: the classifier's leftovers on the bars are no evidence for one either (the
             # score calibration, fitted on whole handles, reads them as it reads a whole bar's).
