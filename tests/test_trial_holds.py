@@ -350,6 +350,29 @@ def test_a_knob_at_its_grips_margin_is_kept_turned_by_a_seated_hand():
 
 
 @pytest.mark.slow
+def test_a_knob_on_a_pull_door_is_gripped_by_the_distal_drives_as_well():
+    """A 22 mm ball knob on a pull door (standard s000063) whose spring at the unlatch angle
+    asks 0.98 of what the pinch at the proximal drives' data-sheet moment transmits: closed to
+    the way's distal target, the distal joints stood at it short of the knob, the pads pressed
+    19-20 N (1.13 of the proximal drives' bound at the pads' middles), slipped round the knob
+    at its unlatch angle (0.87 rad against 0.86) and both test pulls found the door latched.
+    Closed past the knob, the distal drives press too; the knob is turned past its latch and
+    the door pulled open within the pads' force limit."""
+    spec = _spec("s000063")
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    closed = next(e["forces"] for e in r.events if e["kind"] == "grasp" and e.get("forces"))
+    # Measured against the proximal drives alone: their data-sheet moment at the pad's middle.
+    from toolkit.trials.grip import PROXIMAL_ARM
+    alone = gripper.effort_limits()["sdh_thumb_proximal"] / PROXIMAL_ARM
+    assert sum(closed.values()) > 1.2 * len(closed) * alone, closed
+    assert r.handle_max >= spec.handle["params"]["unlatch"], r.handle_max
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
 def test_a_push_door_pushed_open_from_closed_keeps_the_base_off_the_wall():
     """A bar on a push door, its leaf pushed open by the palm from closed: with no approach
     to the handle in the plan the push had no wall to hold the base in front of, and the base

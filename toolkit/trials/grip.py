@@ -14,6 +14,13 @@ import numpy as np
 
 from toolkit.robot import gripper, model
 
+# rad: the distal joints' closing target on a knob. At CLOSE_DISTAL the distal joints stood at
+# their target on knobs (30 deg, the encoders reading 0.52-0.58 rad, standard s000048, s000063),
+# short of the knob, and the proximal drives alone pressed the pads: 19-20 N a pad on s000063,
+# whose spring there asks all the moment that pinch transmits at the unlatch angle. A target
+# past the knob lets the distal drives press as well (22-23 N a pad there), and the grip's
+# moment about the spindle rises with it.
+KNOB_CLOSE_DISTAL = math.radians(90.0)
 # Fingers opened this far (rad, proximal; distal the opposite, pads parallel to the
 # approach) before a grasp: about 11 cm between the pads, wide enough round any generated
 # grip, narrow enough to stay clear of the frame beside a handle near the latch edge.
@@ -128,10 +135,11 @@ class GripController:
             targets.update({n: now[n] for n in targets if n.startswith("sdh_thumb")})
         self.set(targets, None)
 
-    def close(self, force: float | None = None) -> None:
+    def close(self, force: float | None = None, distal: float = gripper.CLOSE_DISTAL) -> None:
         """Close on what lies between the fingers, pressing with `force` (N) per pad at
-        most (None: the data-sheet moments)."""
+        most (None: the data-sheet moments); distal: the distal joints' target (rad), past
+        the object (KNOB_CLOSE_DISTAL on a knob)."""
         moments = closing_moments(self.way, force)
         if self.way != "isosceles" and force is None:
             moments = None  # the data sheet's moments as they are
-        self.set(self._shaped(gripper.close_targets(self.way)), moments)
+        self.set(self._shaped(gripper.close_targets(self.way, distal=distal)), moments)

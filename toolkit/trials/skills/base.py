@@ -16,9 +16,10 @@ from typing import Any, Callable
 import numpy as np
 
 from toolkit.planning.plan import Step
+from toolkit.robot.gripper import CLOSE_DISTAL
 
 from ..controller import PHYSICS_HZ, TrajectoryController
-from ..grip import FingersSettled, GripController
+from ..grip import KNOB_CLOSE_DISTAL, FingersSettled, GripController
 from ..monitor import RobotSensors
 
 # s: the longest a closing hand is given to come to rest on the handle (the time every
@@ -187,11 +188,21 @@ class SkillContext:
         encoders, FingersSettled), max_seconds at most; the seconds waited."""
         return self.ctrl.wait_until(FingersSettled(self.robot, PHYSICS_HZ), max_seconds)
 
+    def _closing_distal(self) -> float:
+        """The distal joints' closing target (rad): past a knob on a pull door
+        (KNOB_CLOSE_DISTAL), the way's own elsewhere. On a push door the fingertips, kept
+        straight, go on to the leaf beyond the knob (skills/unlatch.py, `_seat`): curled in
+        to 90 deg they met no door within the seat's 30 mm (standard s000130)."""
+        swing = self.step("swing")
+        if self.handle_type == "knob" and swing is not None and swing.params["direction"] == "pull":
+            return KNOB_CLOSE_DISTAL
+        return CLOSE_DISTAL
+
     def close_hand(self, force: float | None = None) -> dict[str, float]:
         """Close the fingers on what lies between them, until their encoders show them at
         rest (FingersSettled) or CLOSE_TIME_MAX has passed (a knob, or under the constraint
         hold: CLOSE_TIME_MAX); the pads' normal forces (N)."""
-        self.grip.close(force)
+        self.grip.close(force, distal=self._closing_distal())
         if self.handle_type == "knob" or self.hold != "contact":
             # (See CLOSE_TIME_MAX.)
             self.ctrl.wait(CLOSE_TIME_MAX)
