@@ -212,15 +212,14 @@ class Unlatch(Skill):
             raise ExecutionFailure("slipped", f"the door does not give: {report.describe()}")
         raise ExecutionFailure("latch_not_freed", f"the door does not give after {report.describe()}")
 
-    def _seat(self, ctx: SkillContext) -> bool:
+    def _seat(self, ctx: SkillContext) -> float:
         """On a knob of a push door held by friction: in along the approach until a finger
-        touches the door beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*).
-        Whether the hand is seated: a finger met the door, on the way in or at the grasp
-        already; False where none did (the hand back at its grasp) or on another handle."""
+        touches the door beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
+        hand stays; 0 where no finger touched (the hand back at its grasp)."""
         swing = ctx.step("swing")
         if ctx.handle_type != "knob" or ctx.hold != "contact" or swing is None or \
                 swing.params["direction"] != "push":
-            return False
+            return 0.0
         ctrl, sensors = ctx.ctrl, ctx.sensors
 
         def on_door() -> bool:
@@ -228,10 +227,8 @@ class Unlatch(Skill):
             return max(v - on_handle[f] for f, v in sensors.finger_forces_any().items()) > SEAT_TOUCH
 
         if on_door():
-            # A grasp that put a fingertip on the door already is left as it is, seated.
-            ctx.log("unlatch", "a finger on the door beyond the knob from the grasp: seated as it is",
-                    seat=0.0, seat_touched=True)
-            return True
+            # A grasp that put a fingertip on the door already is left as it is.
+            return 0.0
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
         went, touched = 0.0, False
         while not touched and went < SEAT_TRAVEL - 1e-9:
@@ -251,7 +248,7 @@ class Unlatch(Skill):
         ctx.log("unlatch", (f"in {1000 * went:.0f} mm along the knob to the door, back {1000 * SEAT_CLEAR:.0f} mm"
                             if touched else f"no door met within {1000 * SEAT_TRAVEL:.0f} mm along the knob")
                 + f": pads {pads} N", seat=went - SEAT_CLEAR, seat_touched=touched)
-        return touched
+        return went - SEAT_CLEAR if touched else 0.0
 
     def _unseat(self, ctx: SkillContext, p) -> None:
         """The leaf out of its frame, its latch cannot catch again: the hand turns back the
