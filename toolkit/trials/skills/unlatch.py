@@ -198,6 +198,11 @@ class Unlatch(Skill):
             if self._door_gives(ctx, p if seated else None):
                 if seated:
                     self._unseat(ctx, p)
+                if ctx.handle_type == "knob":
+                    # The latch is free: the swing holds the leaf, not the knob's spring. Its
+                    # distal joints pressing on (KNOB_CLOSE_DISTAL), pads on pull knobs held
+                    # 220-350 N for 0.2 s in the swing and release (standard s000127, s000199).
+                    ctx.grip.close()
                 return
             if attempt + 1 < len(limits):
                 # Back to where the turn began and take the handle again.
