@@ -84,15 +84,18 @@ def test_a_slow_door_is_bounded_by_the_carries_its_angle_needs(monkeypatch):
     assert door.carries == swing.max_carries(math.radians(80.0)) == 4 + swing.CARRY_MARGIN
 
 
-def _push_held(monkeypatch, lags, pads=None, handle_type="knob"):
+def _push_held(monkeypatch, lags, pads=None, handle_type="knob", beside=0.0):
     """Swing._push_held on a stand-in hand whose lag (m) at each of the 40 waypoints is
-    lags[i] (and finger 1's pad force, N, pads[i], over its physics steps); returns whether
-    the knob was turned back, and the waypoints moved through."""
+    lags[i] (and finger 1's pad force, N, pads[i], over its physics steps; a digit pressing
+    `beside` N on the scene beside the handle at the end); returns whether the knob was
+    turned back, and the waypoints moved through."""
     turned_back, moved = [], []
     monkeypatch.setattr(swing, "arc_path", lambda ctx, p, what, angle, base_weight=None, n=10: list(range(n)))
     it = iter(lags)
     monkeypatch.setattr(swing, "lag", lambda ctx: next(it))
     monkeypatch.setattr(swing.Swing, "_turn_back", staticmethod(lambda ctx: turned_back.append(True)))
+    monkeypatch.setattr(swing.Swing, "_ease_back", staticmethod(lambda ctx, p: None))
+    monkeypatch.setattr(swing, "_off_handle", lambda ctx: beside)
     pads = pads if pads is not None else [15.0] * len(lags)
 
     def move_to(q, **k):
@@ -115,6 +118,13 @@ def test_a_knobs_swing_held_by_the_jamb_stops_and_turns_the_knob_back(monkeypatc
     # A free swing lags 0.1-0.2 mm; the jamb holds the hand from waypoint 20 (5 deg) on.
     assert _push_held(monkeypatch, [0.0002] * 40) == (False, 40)
     assert _push_held(monkeypatch, [0.0002] * 19 + [0.0005, 0.0011, 0.0023]) == (True, 21)
+
+
+def test_a_knob_swung_to_its_end_with_a_digit_on_the_lining_is_turned_back(monkeypatch):
+    assert _push_held(monkeypatch, [0.0002] * 40, beside=swing.FRAME_TOUCH + 40.0) == (True, 40)
+    assert _push_held(monkeypatch, [0.0002] * 40, beside=2.0) == (False, 40)
+    # A bar is not turned.
+    assert _push_held(monkeypatch, [0.0002] * 40, handle_type="pull_handle", beside=60.0) == (False, 40)
 
 
 def test_a_held_push_swing_stops_where_a_pad_is_pressed_hard(monkeypatch):
@@ -205,3 +215,34 @@ def test_a_grip_along_the_leaf_does_not_yield_along_it():
     # deg) beyond the deadband, along that part.
     q = _yield([110.0, 0.0, 0.0], 24, grip=(0.5, 0.0, math.sqrt(3) / 2))
     assert q[0] == pytest.approx(0.75 * 5e-4 * (0.75 * 110.0 - 10.0) * 0.1, rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_digit_caught_on_the_lining_is_eased_off_at_once():
+    """A knob 59 mm from the latch edge of a push door (standard s000180), with perception in
+    the loop: 5 deg into the swing the thumb, brought round to the latch side by the turn,
+    meets the jamb's lining and the swing stops. Held where it stopped, the thumb stayed
+    wedged with 290 N until the knob's turn back began and the held force broke the
+    datasheet limit; eased back along the arc at once it stays within it, and the palm
+    pushes the door open."""
+    import json
+    from pathlib import Path
+
+    from generators.config import DatasetConfig
+    from generators.scene.spec import SceneSpec
+    from toolkit.robot import gripper
+    from toolkit.trials.monitor import SUSTAIN_SAMPLES, held_force
+    from toolkit.trials.trial import run_trial
+
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000180.json"
+    spec = SceneSpec.from_dict(json.loads(path.read_text()))
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    stopped = [e for e in r.events if e["kind"] == "swing" and "held_back" in e]
+    assert stopped, [e["message"] for e in r.events]
+    swing_forces = [list(s.forces.values()) for s in r.samples if s.step == "swing"]
+    held = max(held_force(swing_forces[i:i + SUSTAIN_SAMPLES])
+               for i in range(len(swing_forces) - SUSTAIN_SAMPLES + 1))
+    assert held <= gripper.pad_force_limit(), held
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)

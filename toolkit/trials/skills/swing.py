@@ -46,6 +46,15 @@ PUSH_HELD_BACK = 0.001
 # a grip presses 15-25 N per pad, a digit caught against the lining climbs past the limit
 # within a few hundredths of a second, and the criterion judges 0.2 s held.
 PAD_GUARD = 0.5
+# m the hand is turned back along the hinge arc, from where the encoders read it, in s, when
+# a held push swing stops: held where it stopped, the digit stayed wedged between the handle
+# and the lining with 290 N for the 0.15 s before the knob's turn back began (standard
+# s000180, perception in the loop), past the criterion's 0.2 s held.
+EASE_BACK, EASE_TIME = 0.005, 0.05
+# N a digit of the hand holding a knob presses on the scene beside it (the leaf, the lining)
+# at the end of a held push swing, beyond which the knob is turned back before the hand
+# lets go (Swing._push_held); a free grip reads nothing there.
+FRAME_TOUCH = 10.0
 # Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
 # re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
 CARRY_MARGIN = 2
@@ -225,6 +234,13 @@ class Swing(Skill):
                     break
             else:
                 ctrl.wait(0.1)
+                if ctx.handle_type == "knob" and _off_handle(ctx) > FRAME_TOUCH:
+                    # Opened there, the digit against the lining is pushed onto it and
+                    # drags the knob, and the leaf with it, back toward shut as the hand
+                    # backs off (standard s000102: 190 N, the door from 11.7 to 7.7 deg).
+                    ctx.log("swing", f"a digit bears {_off_handle(ctx):.0f} N on the scene beside the knob at "
+                                     "the end of the swing: the knob is turned back")
+                    self._turn_back(ctx)
                 return
         finally:
             ctrl.watch = None
@@ -232,10 +248,29 @@ class Swing(Skill):
         ctx.log("swing", f"the hand is held {1000 * held:.1f} mm back, a pad pressed {pressed:.0f} N, at "
                          f"waypoint {i + 1}: the swing ends there"
                          + (" and the knob is turned back" if knob else ""), held_back=held, pressed=pressed)
-        ctrl.q_cmd = ctx.sensors.joint_positions()
+        self._ease_back(ctx, p)
         ctrl.wait(0.1)
         if knob:
             self._turn_back(ctx)
+
+    @staticmethod
+    def _ease_back(ctx: SkillContext, p) -> None:
+        """The hand from where it is (encoders) EASE_BACK back along its arc about the plan's
+        hinge, toward shut: the digit that met the lining comes off it at once. Where no IK
+        solution is found the command goes to where the hand is."""
+        ctrl = ctx.ctrl
+        ctrl.q_cmd = ctx.sensors.joint_positions()
+        T = ctx.sensors.tcp_pose()
+        c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
+        foot = arcs.foot_on_axis(T[:3, 3], c, k)
+        radius = float(np.linalg.norm(T[:3, 3] - foot))
+        if radius < 10 * EASE_BACK:
+            return
+        back = -math.copysign(EASE_BACK / radius, p["angle"])
+        pos, rot = arcs.arc_waypoints(foot, k, T[:3, 3], back, 2, T[:3, :3])
+        q, ok, _ = ctx.robot.solve_ik(pose(pos[-1], rot[-1]), ctrl.q_cmd, base_weight=50.0, restarts=0)
+        if ok:
+            ctrl.move_to(q, min_time=EASE_TIME, settle=0.0)
 
     @staticmethod
     def _turn_back(ctx: SkillContext) -> None:
@@ -298,6 +333,12 @@ class Swing(Skill):
         raise ExecutionFailure("latch_not_freed", f"the door stalled: {max_carries(p['angle'])} carries turned the "
                                                   f"hand {math.degrees(p['angle'] - rest):.0f} deg of "
                                                   f"{math.degrees(p['angle']):.0f}")
+
+
+def _off_handle(ctx: SkillContext) -> float:
+    """N: the most any digit presses on the scene beside the handle (tactile pads)."""
+    on_handle = ctx.sensors.finger_forces()
+    return max(v - on_handle.get(f, 0.0) for f, v in ctx.sensors.finger_forces_any().items())
 
 
 def max_carries(angle: float) -> int:
