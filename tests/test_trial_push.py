@@ -1,5 +1,6 @@
 """The palm push's rule for the latch jamb (`jamb_margin`) on the robot's own kinematics:
-a wall plane and a jamb placed about the arm of a robot at rest, in the ready pose."""
+a wall plane and a jamb placed about the arm of a robot at rest, in the ready pose; and one
+staged scene (slow) whose closer swung the pushed leaf back onto the backing-off hand."""
 from __future__ import annotations
 
 import numpy as np

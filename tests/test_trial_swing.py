@@ -3,6 +3,9 @@ robot: a hand that turns about a hinge by a set share of each commanded carry, r
 its encoders would. A door that stops coming along ends the swing as a failure within the
 carries its angle needs, instead of carrying on to the trial's time limit.
 
+The held push swing (Swing._push_held) on a stand-in hand the same way; and one staged
+scene (slow) on which a digit caught on the jamb's lining overloaded a pad.
+
 World frame z up; hinge at the origin, the hand 0.8 m from it; radians.
 """
 from __future__ import annotations

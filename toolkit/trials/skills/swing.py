@@ -208,10 +208,12 @@ class Swing(Skill):
         digit a knob's turn brought round) meet the jamb's lining as the leaf swings in.
         Held back by more than PUSH_HELD_BACK, or a pad pressed beyond PAD_GUARD of what the
         finger's drives react at two of the last three waypoints (the median of the pads'
-        readings over each; a digit caught between handle and lining), the hand stops where
-        it is, the door ajar and its latch clear of the strike; a knob is
-        turned back (untwisting the digit out from between knob and lining, which would drag
-        the door shut as the hand lets go); the palm pushes the door on from there (the
+        readings over each; a digit caught between handle and lining), the hand stops and
+        eases back EASE_BACK along its arc at once (`_ease_back`), the door ajar and its
+        latch clear of the strike; a knob is turned back (untwisting the digit out from
+        between knob and lining, which would drag the door shut as the hand lets go), as it
+        is at the end of a swing that ran its whole arc with a digit bearing more than
+        FRAME_TOUCH on the scene beside the knob; the palm pushes the door on from there (the
         plan's release, reposition and push)."""
         ctrl = ctx.ctrl
         guard = PAD_GUARD * gripper.pad_force_limit()
