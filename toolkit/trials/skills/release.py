@@ -27,6 +27,10 @@ DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 FOLLOW_BACK, FOLLOW_TIME, FOLLOW_SETTLE = 0.03, 0.2, 0.3
 FOLLOW_SHARE = 0.75  # of FOLLOW_BACK the touch must move with the hand: a bar's stroke is less
 PRESS_READINGS = 12
+# s the backed-off hand waits, its pads watched, for a pulled leaf that coasts on after it let
+# go: standard s000061's, drawn on from 81.5 to 86 deg, met a finger 0.4 s after the
+# back-off, and the trial ended with the hand on the handle.
+PULLED_WATCH = 0.6
 # s: the longest the hand is given to open before it backs off (a hand that pushed the door
 # backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
 # on top before the thumb's side slides clear.
@@ -96,9 +100,16 @@ class Release(Skill):
         qs, pts = ctx.line(here, here - back * T_now[:3, 2], T_now[:3, :3], 5, "release", base_weight=50.0)
         ctx.planned_paths["release"] = pts
         ctrl.follow(qs, seg_time=0.1)
+        def touched() -> bool:
+            return ctx.sensors.touching(1, threshold=0.1)
+
         for _ in range(RELEASE_RETRIES):
-            # A finger still feels the handle (caught round a bar): open wider and back off again.
-            if not ctx.sensors.touching(1, threshold=0.1):
+            # A finger still feels the handle (caught round a bar), or a pulled leaf, drawn on
+            # by the opening fingers, coasts onto it within PULLED_WATCH: open wider and back
+            # off again.
+            if pulled and not touched():
+                ctrl.wait_until(touched, PULLED_WATCH)
+            if not touched():
                 break
             ctx.log("release", "a finger still touches the handle: the hand opens wider and backs off again")
             ctx.grip.open_wider()
