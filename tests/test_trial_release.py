@@ -1,6 +1,7 @@
 """The fingertips' advance along the approach as the hand opens (toolkit/trials/skills/
 release.py tip_advance), read from stand-in encoders. Each finger: a proximal phalanx at its
-joint's angle from the approach, a distal one at the sum of both angles (radians, metres)."""
+joint's angle from the approach, a distal one at the sum of both angles (radians, metres).
+And one staged scene (slow) whose pulled leaf coasted onto the hand after it let go."""
 from __future__ import annotations
 
 import math
@@ -33,3 +34,24 @@ def test_an_open_hand_advances_nothing(monkeypatch):
     # Fingers straight along the approach reach farther than open ones: opening draws the
     # tips back, no advance.
     assert _advance(monkeypatch, 0.0, 0.0) == 0.0
+
+
+@pytest.mark.slow
+def test_a_pulled_leaf_that_coasts_onto_the_backed_off_hand_is_left_again():
+    """A straight lever on a pull door (standard s000061), the oracle's plan: the opening
+    fingers draw the leaf on from 81.5 deg, and 0.4 s after the hand backed off it coasts
+    onto a finger; the trial ended with the hand on the handle (not let go). Watched for,
+    the touch is met by a further back-off, and the hand ends clear of the handle."""
+    import json
+    from pathlib import Path
+
+    from generators.config import DatasetConfig
+    from generators.scene.spec import SceneSpec
+    from toolkit.trials.trial import run_trial
+
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000061.json"
+    spec = SceneSpec.from_dict(json.loads(path.read_text()))
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    assert r.released, [e["message"] for e in r.events]
+    assert r.success, (r.cause, r.message)
