@@ -100,6 +100,7 @@ class Release(Skill):
         qs, pts = ctx.line(here, here - back * T_now[:3, 2], T_now[:3, :3], 5, "release", base_weight=50.0)
         ctx.planned_paths["release"] = pts
         ctrl.follow(qs, seg_time=0.1)
+
         def touched() -> bool:
             return ctx.sensors.touching(1, threshold=0.1)
 

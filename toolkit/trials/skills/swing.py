@@ -266,7 +266,7 @@ class Swing(Skill):
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
         foot = arcs.foot_on_axis(T[:3, 3], c, k)
         radius = float(np.linalg.norm(T[:3, 3] - foot))
-        if radius < 10 * EASE_BACK:
+        if radius <= EASE_BACK:
             return
         back = -math.copysign(EASE_BACK / radius, p["angle"])
         pos, rot = arcs.arc_waypoints(foot, k, T[:3, 3], back, 2, T[:3, :3])
