@@ -275,6 +275,20 @@ class Unlatch(Skill):
         return a if a is not None and a > PRETURN_MIN else 0.0
 
     @staticmethod
+    def _lever_reach(ctx: SkillContext, r_hand: float) -> float:
+        """The radius (m) about the spindle at which a handle's operating force is asked
+        (STOP_FORCE_RISE): a lever's free end, the hand's radius r_hand plus the plan's length
+        of lever beyond the grasp; r_hand on any other handle. A lever turned by a hand nearer
+        the spindle than its end asks that hand a force larger by the ratio of the radii: on
+        short levers gripped a third of their length out (standard s000081, the stop at 8 deg,
+        the wrist force up 48-52 N) the lever's own return spring read as its stop."""
+        grasp = ctx.step("grasp")
+        beyond = grasp.params.get("grip_to_tip") if grasp is not None else None
+        if ctx.handle_type != "lever" or beyond is None:
+            return r_hand
+        return r_hand + max(float(beyond), 0.0)
+
+    @staticmethod
     def _limits(ctx: SkillContext, p) -> list[float]:
         """How far (rad from rest) each try turns the handle: LATCH_TRIES times to the turn
         limit, on a lever after a first try to its usual travel (LEVER_TRAVEL)."""
@@ -313,7 +327,10 @@ class Unlatch(Skill):
         touch = list(sensors.finger_contact_points().values())
         r_grip = max([float(np.linalg.norm(np.cross(p_ - foot, k))) for p_ in touch] +
                      [float(np.linalg.norm(T0[:3, 3] - foot)), 0.02])
-        stop_moment = STOP_FORCE_RISE * r_grip
+        r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
+        stop_moment = STOP_FORCE_RISE * max(r_grip, self._lever_reach(ctx, r_hand))
+        # The same moment felt as a force at the hand (see _lever_reach).
+        stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
@@ -337,7 +354,7 @@ class Unlatch(Skill):
                 # The moment of the first step is the handle's spring and friction with the
                 # arm's own loading of the grip: the baseline of the rise.
                 m0 = moment
-            elif lag > STOP_LAG or force_rise > STOP_FORCE_RISE or moment - m0 > stop_moment or \
+            elif lag > STOP_LAG or force_rise > stop_force or moment - m0 > stop_moment or \
                     (pushed_open and ctx.handle_type != "knob"):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
@@ -374,7 +391,7 @@ class Unlatch(Skill):
         # Stop pressing on whatever holds the hand: the command goes back to where it is.
         ctrl.q_cmd = sensors.joint_positions()
         _, lag, moment, force_rise, yielded = stopped
-        held_back = lag > STOP_LAG or force_rise > STOP_FORCE_RISE or moment - m0 > stop_moment
+        held_back = lag > STOP_LAG or force_rise > stop_force or moment - m0 > stop_moment
         # Fingers pushed open on a knob: the grip gave (see the module).
         report.grip_gave = ctx.handle_type == "knob" and not held_back
         report.held_early = not report.grip_gave and followed <= STOP_LAG
