@@ -367,3 +367,24 @@ def test_a_push_door_pushed_open_from_closed_keeps_the_base_off_the_wall():
     assert ys and max(ys) <= spec.door["recess"] - WALL_CLEARANCE + 0.03, max(ys)
     assert r.max_finger_force_sustained <= 0.5 * gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_short_levers_return_spring_is_not_read_as_its_stop():
+    """An 84 mm lever on a pull door (standard set s000081) gripped about 36 mm from its
+    spindle: its 1.5 N m return spring pushes back on the hand with some 50 N there, past the
+    wrist-force rise that stood for the handle's stop (twice the operating force of accessible
+    hardware), and every try stopped at 8 deg with the lever at 0.17 rad, short of its
+    0.59 rad unlatch angle. Read against the operating force at the lever's free end, the
+    spring is no stop: the lever is turned past its latch and the door pulled open."""
+    from generators.scene.urdf import build_scene_model
+    spec = _spec("s000081")
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    unlatch = build_scene_model(spec).handle.unlatch
+    assert r.handle_max >= unlatch, (r.handle_max, unlatch, [e["message"] for e in r.events])
+    stops = [e for e in r.events if e["kind"] == "unlatch" and e.get("stop_felt")]
+    assert all(e["turned"] >= unlatch - math.radians(10.0) for e in stops), [e["message"] for e in stops]
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
