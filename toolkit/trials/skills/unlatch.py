@@ -6,7 +6,8 @@ Mechanisms priors' turn limit (a lever's first try only to a lever's usual trave
 LEVER_TRAVEL), and stops early at the handle's stop, felt as the hand
 lagging its commanded turn (encoders), or as the wrist force, or its moment about the
 spindle at the grip's radius, rising past what a door's operable parts may need
-(STOP_FORCE_RISE). A stop is reported only where the hand had followed its commanded arc
+(STOP_FORCE_RISE; on a lever asked at its free end, so felt larger at a hand nearer the
+spindle). A stop is reported only where the hand had followed its commanded arc
 (the arm's encoders) through more than its own lag allowance (STOP_LAG) before it was held
 back: held back sooner, the handle has not been seen to turn at all. On a lever, the
 fingers pushed open by the lever (the hand's encoders) are its stop as well: the lever
@@ -275,18 +276,18 @@ class Unlatch(Skill):
         return a if a is not None and a > PRETURN_MIN else 0.0
 
     @staticmethod
-    def _lever_reach(ctx: SkillContext, r_hand: float) -> float:
-        """The radius (m) about the spindle at which a handle's operating force is asked
-        (STOP_FORCE_RISE): a lever's free end, the hand's radius r_hand plus the plan's length
-        of lever beyond the grasp; r_hand on any other handle. A lever turned by a hand nearer
-        the spindle than its end asks that hand a force larger by the ratio of the radii: on
-        short levers gripped a third of their length out (standard s000081, the stop at 8 deg,
-        the wrist force up 48-52 N) the lever's own return spring read as its stop."""
+    def _lever_beyond(ctx: SkillContext) -> float | None:
+        """How far (m) a lever reaches beyond the hand (the plan's grip_to_tip); None on
+        any other handle or without it. The operating force a handle may need
+        (STOP_FORCE_RISE) is asked at a lever's free end; a hand nearer the spindle feels
+        it larger by the ratio of the radii. Read at the hand's radius, the 1.5 N m return
+        spring of a short lever gripped a third of its length out (standard s000081, the
+        wrist force up 48-52 N) stopped every turn at 8 deg, short of its latch."""
         grasp = ctx.step("grasp")
         beyond = grasp.params.get("grip_to_tip") if grasp is not None else None
         if ctx.handle_type != "lever" or beyond is None:
-            return r_hand
-        return r_hand + max(float(beyond), 0.0)
+            return None
+        return max(float(beyond), 0.0)
 
     @staticmethod
     def _limits(ctx: SkillContext, p) -> list[float]:
@@ -327,10 +328,13 @@ class Unlatch(Skill):
         touch = list(sensors.finger_contact_points().values())
         r_grip = max([float(np.linalg.norm(np.cross(p_ - foot, k))) for p_ in touch] +
                      [float(np.linalg.norm(T0[:3, 3] - foot)), 0.02])
-        r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
-        stop_moment = STOP_FORCE_RISE * max(r_grip, self._lever_reach(ctx, r_hand))
-        # The same moment felt as a force at the hand (see _lever_reach).
-        stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
+        stop_moment, stop_force = STOP_FORCE_RISE * r_grip, STOP_FORCE_RISE
+        beyond = self._lever_beyond(ctx)
+        if beyond is not None:
+            # The operating force asked at the lever's end, felt at the hand's radius (see _lever_beyond).
+            r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
+            stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
+            stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
