@@ -90,6 +90,11 @@ SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.
 # push began (0.97 to 0.84 rad in 0.3 s on s000032); turning on, they drag it forward with
 # their sliding friction. 10 deg did not keep it out of the latch there, 20 did.
 TEST_TURN_ON = math.radians(20.0)
+# m: where along a lever each try after the first grasps it, from the planned grasp point
+# toward the lever's free end (`Unlatch._retry_grasp`): a few millimetres, about the
+# perceived grasp point's error; first inward, where both fingers on top stay on the lever
+# (5 mm outward the tip-side finger closed past the tip of s000152's lever).
+REGRASP_ALONG = (-0.005, 0.005)
 RETRY_OPEN_TIME_MAX = 0.3  # s at most for the hand to open before it turns back for another try
 SLIP_DISTANCE = 0.010  # m of the touch moving over the pads (its centroid jitters by a few mm as contacts come and go)
 SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
@@ -206,7 +211,7 @@ class Unlatch(Skill):
                 ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
                 ctx.hand_settles(RETRY_OPEN_TIME_MAX)
                 ctx.ctrl.move_to(start, settle=0.2)
-                regrasp(ctx, ctx.step("grasp").params, "latch still engaged")
+                regrasp(ctx, self._retry_grasp(ctx, p, attempt), "latch still engaged")
         if ctx.hold == "contact" and not ctx.sensors.touching(1):
             raise ExecutionFailure("slipped", "the hand lost the handle while turning it")
         if report.grip_gave:
@@ -274,6 +279,28 @@ class Unlatch(Skill):
         a = lever_angle_from_contacts(touch["finger_1"], touch["finger_2"], ctx.world(p["axis_point"]),
                                       ctx.world_R(p["axis"]), ctx.world(grasp))
         return a if a is not None and a > PRETURN_MIN else 0.0
+
+    @staticmethod
+    def _retry_grasp(ctx: SkillContext, p, attempt: int) -> dict:
+        """The grasp's parameters for the try after `attempt` (0 the first): on a lever the
+        grasp point moved along it by REGRASP_ALONG[attempt] (m, positive toward its free
+        end, across the spindle in the plan frame), the grasp as planned on other handles.
+        The same grasp taken again meets the lever the same way: on the standard set's
+        s000152, perceived 4 mm nearer the spindle than the ground truth's, the tip-side
+        finger pressed the tapered lever 4 mm inside its end, slid off it as the hand turned
+        and pushed the fingers open with the lever at 0.01 rad, three times with the same pad
+        forces to the tenth of a newton; taken 5 mm inward it turned the lever past its latch."""
+        g = dict(ctx.step("grasp").params)
+        if ctx.handle_type != "lever" or attempt >= len(REGRASP_ALONG):
+            return g
+        x, c = np.asarray(g["tcp_position"], float), np.asarray(p["axis_point"], float)
+        k = np.asarray(p["axis"], float)
+        k = k / np.linalg.norm(k)
+        out = (x - c) - ((x - c) @ k) * k
+        g["tcp_position"] = (x + REGRASP_ALONG[attempt] * out / np.linalg.norm(out)).tolist()
+        ctx.log("unlatch", f"the next grasp {1000 * REGRASP_ALONG[attempt]:+.0f} mm along the lever",
+                shift=REGRASP_ALONG[attempt])
+        return g
 
     @staticmethod
     def _lever_beyond(ctx: SkillContext) -> float | None:
