@@ -388,3 +388,24 @@ def test_a_short_levers_return_spring_is_not_read_as_its_stop():
     assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_lever_that_slid_off_the_fingers_is_grasped_again_elsewhere_along_it():
+    """A 78 mm tapered lever on a pull door (standard set s000152) with perception in the
+    loop: the grasp point perceived 4 mm nearer the spindle than the ground truth's put the
+    tip-side finger on the thin end of the lever; it slid off as the hand turned, the fingers
+    were pushed open with the lever at 0.01 rad, and each try grasped it again at the same
+    point, meeting it the same way (the pads' forces equal to the tenth of a newton). Grasped
+    a few millimetres along from there on a later try, both fingers carry the lever past its
+    unlatch angle and the door is pulled open."""
+    from generators.scene.urdf import build_scene_model
+    spec = _spec("s000152")
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    shifted = [e for e in r.events if e["kind"] == "unlatch" and "shift" in e]
+    assert shifted, [e["message"] for e in r.events]
+    assert r.handle_max >= build_scene_model(spec).handle.unlatch, r.handle_max
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
