@@ -6,7 +6,8 @@ Mechanisms priors' turn limit (a lever's first try only to a lever's usual trave
 LEVER_TRAVEL), and stops early at the handle's stop, felt as the hand
 lagging its commanded turn (encoders), or as the wrist force, or its moment about the
 spindle at the grip's radius, rising past what a door's operable parts may need
-(STOP_FORCE_RISE). A stop is reported only where the hand had followed its commanded arc
+(STOP_FORCE_RISE; on a lever asked at its free end, so felt larger at a hand nearer the
+spindle). A stop is reported only where the hand had followed its commanded arc
 (the arm's encoders) through more than its own lag allowance (STOP_LAG) before it was held
 back: held back sooner, the handle has not been seen to turn at all. On a lever, the
 fingers pushed open by the lever (the hand's encoders) are its stop as well: the lever
@@ -89,6 +90,11 @@ SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.
 # push began (0.97 to 0.84 rad in 0.3 s on s000032); turning on, they drag it forward with
 # their sliding friction. 10 deg did not keep it out of the latch there, 20 did.
 TEST_TURN_ON = math.radians(20.0)
+# m: where along a lever each try after the first grasps it, from the planned grasp point
+# toward the lever's free end (`Unlatch._retry_grasp`): a few millimetres, about the
+# perceived grasp point's error; first inward, where both fingers on top stay on the lever
+# (5 mm outward the tip-side finger closed past the tip of s000152's lever).
+REGRASP_ALONG = (-0.005, 0.005)
 RETRY_OPEN_TIME_MAX = 0.3  # s at most for the hand to open before it turns back for another try
 SLIP_DISTANCE = 0.010  # m of the touch moving over the pads (its centroid jitters by a few mm as contacts come and go)
 SLIP_FINGERS = 2  # fingers under which the touch must move (contact_slip)
@@ -210,7 +216,7 @@ class Unlatch(Skill):
                 ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
                 ctx.hand_settles(RETRY_OPEN_TIME_MAX)
                 ctx.ctrl.move_to(start, settle=0.2)
-                regrasp(ctx, ctx.step("grasp").params, "latch still engaged")
+                regrasp(ctx, self._retry_grasp(ctx, p, attempt), "latch still engaged")
         if ctx.hold == "contact" and not ctx.sensors.touching(1):
             raise ExecutionFailure("slipped", "the hand lost the handle while turning it")
         if report.grip_gave:
@@ -280,6 +286,42 @@ class Unlatch(Skill):
         return a if a is not None and a > PRETURN_MIN else 0.0
 
     @staticmethod
+    def _retry_grasp(ctx: SkillContext, p, attempt: int) -> dict:
+        """The grasp's parameters for the try after `attempt` (0 the first): on a lever the
+        grasp point moved along it by REGRASP_ALONG[attempt] (m, positive toward its free
+        end, across the spindle in the plan frame), the grasp as planned on other handles.
+        The same grasp taken again meets the lever the same way: on the standard set's
+        s000152, perceived 4 mm nearer the spindle than the ground truth's, the tip-side
+        finger pressed the tapered lever 4 mm inside its end, slid off it as the hand turned
+        and pushed the fingers open with the lever at 0.01 rad, three times with the same pad
+        forces to the tenth of a newton; taken 5 mm inward it turned the lever past its latch."""
+        g = dict(ctx.step("grasp").params)
+        if ctx.handle_type != "lever" or attempt >= len(REGRASP_ALONG):
+            return g
+        x, c = np.asarray(g["tcp_position"], float), np.asarray(p["axis_point"], float)
+        k = np.asarray(p["axis"], float)
+        k = k / np.linalg.norm(k)
+        out = (x - c) - ((x - c) @ k) * k
+        g["tcp_position"] = (x + REGRASP_ALONG[attempt] * out / np.linalg.norm(out)).tolist()
+        ctx.log("unlatch", f"the next grasp {1000 * REGRASP_ALONG[attempt]:+.0f} mm along the lever",
+                shift=REGRASP_ALONG[attempt])
+        return g
+
+    @staticmethod
+    def _lever_beyond(ctx: SkillContext) -> float | None:
+        """How far (m) a lever reaches beyond the hand (the plan's grip_to_tip); None on
+        any other handle or without it. The operating force a handle may need
+        (STOP_FORCE_RISE) is asked at a lever's free end; a hand nearer the spindle feels
+        it larger by the ratio of the radii. Read at the hand's radius, the 1.5 N m return
+        spring of a short lever gripped a third of its length out (standard s000081, the
+        wrist force up 48-52 N) stopped every turn at 8 deg, short of its latch."""
+        grasp = ctx.step("grasp")
+        beyond = grasp.params.get("grip_to_tip") if grasp is not None else None
+        if ctx.handle_type != "lever" or beyond is None:
+            return None
+        return max(float(beyond), 0.0)
+
+    @staticmethod
     def _limits(ctx: SkillContext, p) -> list[float]:
         """How far (rad from rest) each try turns the handle: LATCH_TRIES times to the turn
         limit, on a lever after a first try to its usual travel (LEVER_TRAVEL)."""
@@ -318,7 +360,13 @@ class Unlatch(Skill):
         touch = list(sensors.finger_contact_points().values())
         r_grip = max([float(np.linalg.norm(np.cross(p_ - foot, k))) for p_ in touch] +
                      [float(np.linalg.norm(T0[:3, 3] - foot)), 0.02])
-        stop_moment = STOP_FORCE_RISE * r_grip
+        stop_moment, stop_force = STOP_FORCE_RISE * r_grip, STOP_FORCE_RISE
+        beyond = self._lever_beyond(ctx)
+        if beyond is not None:
+            # The operating force asked at the lever's end, felt at the hand's radius (see _lever_beyond).
+            r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
+            stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
+            stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
@@ -342,7 +390,7 @@ class Unlatch(Skill):
                 # The moment of the first step is the handle's spring and friction with the
                 # arm's own loading of the grip: the baseline of the rise.
                 m0 = moment
-            elif lag > STOP_LAG or force_rise > STOP_FORCE_RISE or moment - m0 > stop_moment or \
+            elif lag > STOP_LAG or force_rise > stop_force or moment - m0 > stop_moment or \
                     (pushed_open and ctx.handle_type != "knob"):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
@@ -379,7 +427,7 @@ class Unlatch(Skill):
         # Stop pressing on whatever holds the hand: the command goes back to where it is.
         ctrl.q_cmd = sensors.joint_positions()
         _, lag, moment, force_rise, yielded = stopped
-        held_back = lag > STOP_LAG or force_rise > STOP_FORCE_RISE or moment - m0 > stop_moment
+        held_back = lag > STOP_LAG or force_rise > stop_force or moment - m0 > stop_moment
         # Fingers pushed open on a knob: the grip gave (see the module).
         report.grip_gave = ctx.handle_type == "knob" and not held_back
         report.held_early = not report.grip_gave and followed <= STOP_LAG
