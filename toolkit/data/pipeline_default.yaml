@@ -86,4 +86,5 @@ parameters:
   lever_hub: false             # a lever's hub at the entries' distance from its root end, not their fraction of its length
   noise_depth: true            # the entries' depth offsets moved from their depth noise to the scan's
   noise_depth_bins: 8          # bins of the entries along their noise whose medians give that move
+  knob_ray_neighbours: 12      # a knob's axis fitted to its points smoothed along their rays over this many neighbours (0: raw)
   offsets: {}

@@ -96,6 +96,10 @@ class ParametersConfig(StrictModel):
     noise_depth: bool = True
     # ... read from the medians of this many bins of the type's entries along σ (depth_curve).
     noise_depth_bins: int = Field(8, ge=2)
+    # A knob's axis of revolution fitted to its points smoothed along their rays over this
+    # many neighbours (corrections.knob_revolution; 0: the raw points): depth noise along the
+    # rays of a knob seen from one side leans the fitted axis toward the sensor.
+    knob_ray_neighbours: int = Field(12, ge=0)
     offsets: dict[str, Offsets] = Field(default_factory=dict)
 
     @field_validator("offsets")

@@ -15,6 +15,7 @@ from ..errors import InputError
 from ..perception.cuboid import Cuboid
 from ..perception.door import Door
 from ..perception.handle import HandleCluster
+from ..perception.ray_smoothing import smooth_along_rays
 from ..perception.revolution import revolution_axis, widest_height
 from ..perception.surface import to_plane_coordinates
 from .hinge_side import LATCH_HOUSING_MIN, cluster_housings
@@ -28,19 +29,28 @@ PUSH_BAR_CENTRE_AGREEMENT = 0.08  # m
 PUSH_BAR_HOUSING_AGREEMENT = 0.02  # m: edges' and housings' middles averaged within it
 
 
-def knob_revolution(door: Door, handle: HandleCluster):
+def knob_revolution(door: Door, handle: HandleCluster, ray_neighbours: int = 0):
     """(axis point (3,) in the door plane, widest slice's height above the door (m)) of the
-    knob's revolution fit (camera frame), or None when the fit fails."""
+    knob's revolution fit (camera frame), or None when the fit fails. With ray_neighbours
+    the axis is fitted to the points smoothed along their rays over that many neighbours
+    (smooth_along_rays): the slices of a knob seen from one side lean toward the sensor by a
+    share of the depth noise. The widest slice's height stays the raw points' own, the one
+    the library's widest_offset was measured on."""
     try:
         uv, origin, u, v = to_plane_coordinates(handle.points, door.plane)
         centre, radii, slice_heights = revolution_axis(uv, handle.heights)
+        if ray_neighbours:
+            smooth = smooth_along_rays(handle.points, ray_neighbours)
+            suv, _, _, _ = to_plane_coordinates(smooth, door.plane, (origin, u, v))
+            centre, _, _ = revolution_axis(suv, door.heights(smooth))
     except InputError:
         return None
     return origin + centre[0] * u + centre[1] * v, widest_height(radii, slice_heights)
 
 
 def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.ndarray | None = None,
-                 widest_footprints: np.ndarray | None = None, pixel_pitch: float = float("nan")) -> None:
+                 widest_footprints: np.ndarray | None = None, pixel_pitch: float = float("nan"),
+                 ray_neighbours: int = 0) -> None:
     """Move a knob's centre (rotation centre = grasp point of params, a HandleParameters,
     in place) across the door onto the axis of revolution fitted to its points; the
     template's in-plane position leans toward the side the sensor sees. Its height above the
@@ -54,8 +64,8 @@ def knob_on_axis(door: Door, handle: HandleCluster, params, widest_offsets: np.n
     coarser footprints only; within the entries' footprints the offsets are taken as
     measured (there they follow the view's angle and noise as much as the footprint). Left
     as it is when the fit fails or lands more than KNOB_AXIS_AGREEMENT away (a cluster that
-    is not all knob)."""
-    fit = knob_revolution(door, handle)
+    is not all knob). ray_neighbours: as knob_revolution's."""
+    fit = knob_revolution(door, handle, ray_neighbours)
     if fit is None:
         return
     axis_point, widest = fit

@@ -111,7 +111,7 @@ class ParametersStage:
                 p.grip_axis = obs.up
             if "template" in rules:
                 knob_on_axis(door, obs.handle, rules["template"], self.library.widest_offset[nn],
-                             self.library.widest_footprint[nn], obs.pixel_pitch())
+                             self.library.widest_footprint[nn], obs.pixel_pitch(), cfg.knob_ray_neighbours)
         fingers = finger_points(label, chosen.grasp_point, chosen.grip_axis, door.normal, obs.up, chosen.grip_radius)
         axis_point = axis_direction = None
         if edge is not None:
