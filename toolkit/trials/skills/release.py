@@ -25,7 +25,12 @@ DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 # presses on, from a pressed push bar springing back out, which stays behind within its
 # stroke of a centimetre or two, and from a lever's return spring pressing up into a finger.
 FOLLOW_BACK, FOLLOW_TIME, FOLLOW_SETTLE = 0.03, 0.2, 0.3
-FOLLOW_SHARE = 0.75  # of FOLLOW_BACK the touch must move with the hand: a bar's stroke is less
+# Share of FOLLOW_BACK the touch must move with the hand. A leaf set going from rest by the
+# back-off lags it: on a lever's push door against a size 3 closer (standard s000016) the
+# touch moved 19 mm of the 30 while the leaf pressed on with 14-25 N, and read as not
+# following, the door re-latched before the palm reached its face. A pressed bar springs
+# back through its stroke and stops there, no longer pressing on the hand 30 mm back.
+FOLLOW_SHARE = 0.5
 PRESS_READINGS = 12
 # s: the longest the hand is given to open before it backs off (a hand that pushed the door
 # backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
