@@ -25,12 +25,13 @@ DOOR_ON_HAND_FORCE, DOOR_ON_HAND_WAIT = 6.0, 0.3
 # presses on, from a pressed push bar springing back out, which stays behind within its
 # stroke of a centimetre or two, and from a lever's return spring pressing up into a finger.
 FOLLOW_BACK, FOLLOW_TIME, FOLLOW_SETTLE = 0.03, 0.2, 0.3
-# Share of FOLLOW_BACK the touch must move with the hand. A leaf set going from rest by the
-# back-off lags it: on a lever's push door against a size 3 closer (standard s000016) the
-# touch moved 19 mm of the 30 while the leaf pressed on with 14-25 N, and read as not
-# following, the door re-latched before the palm reached its face. A pressed bar springs
-# back through its stroke and stops there, no longer pressing on the hand 30 mm back.
-FOLLOW_SHARE = 0.5
+# Share of FOLLOW_BACK the touch must move with the hand: on a push bar three quarters, more
+# than its stroke, through which a pressed bar springs back out along the back-off; on a lever
+# or knob, which turn about their spindles and carry no touch along the back-off by their
+# springs, half. A leaf set going from rest lags the back-off: on a lever's push door against a
+# size 3 closer (standard s000016) the touch moved 19 mm of the 30 while the leaf pressed on
+# with 14-25 N; read as not following, the door re-latched before the palm reached its face.
+FOLLOW_SHARE_BAR, FOLLOW_SHARE = 0.75, 0.5
 PRESS_READINGS = 12
 # s: the longest the hand is given to open before it backs off (a hand that pushed the door
 # backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
@@ -150,7 +151,8 @@ class Release(Skill):
         # spring pressing it up into a finger leaves the touch behind on the lever).
         moved = handle_moved(touch, ctx.sensors.finger_contact_points(), -T[:3, 2])
         back = pressed()
-        if moved is None or not door_gave(moved, FOLLOW_BACK, FOLLOW_SHARE) or back <= DOOR_ON_HAND_FORCE:
+        share = FOLLOW_SHARE_BAR if ctx.handle_type == "push_bar" else FOLLOW_SHARE
+        if moved is None or not door_gave(moved, FOLLOW_BACK, share) or back <= DOOR_ON_HAND_FORCE:
             return False
         ctx.door_on_hand = True
         ctx.log("release", f"the door follows the opened hand, pressing on it with {back:.0f} N: the hand "
