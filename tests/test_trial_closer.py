@@ -53,13 +53,13 @@ def test_a_push_door_with_a_size_3_closer_is_held_from_the_handle_on(scene, hand
 @pytest.mark.slow
 def test_a_push_door_that_lags_the_backing_hand_is_held_from_the_hand():
     """A lever's push door swung 10 deg ajar against an EN 1154 size 3 closer, the hand opened
-    and backed off 30 mm: the leaf follows it, pressing on it with 25 N, but its handle's touch
-    moves 19 mm of the 30 with the hand (the leaf, set going from rest, lags the back-off).
-    Read as not following, the hand had backed off and gone round to the front face, and the
-    closer had re-latched the door within a second (the push then met a latched door). Held
-    from the hand, the latch never catches again once freed, and the door is passable when the
-    hand last touches it. (The push on from the hand, through the still-turned lever, then
-    loads a finger past its limit: not judged here.)"""
+    and backed off 30 mm: the leaf follows it and presses on it, but its handle's touch moves
+    less than three quarters of the back-off with the hand (the leaf, set going from rest,
+    lags it). Read as not following, the hand went on backing off and round to the front face,
+    and the closer had re-latched the door within a second (the push then met a latched door).
+    Held from the hand, the latch never catches again once freed, and the door is passable
+    when the hand last touches it. (The push on from the hand, through the still-turned lever,
+    then loads a finger past its limit: not judged here.)"""
     spec = _spec("s000016")
     assert spec.handle["type"] == "lever" and spec.door["opening"] == "push"
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0,
