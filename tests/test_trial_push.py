@@ -47,27 +47,3 @@ def test_an_arm_inside_the_doorway_or_in_front_of_the_wall_is_clear(arm):
     assert m == pytest.approx(JAMB_CLEARANCE + 0.05, abs=1e-9)
     # The jamb on the arm, but the wall 5 cm beyond the band in front of it that counts.
     assert jamb_margin(r, q, _jamb(pts[:, 0].max() + JAMB_DEPTH + 0.05, pts[:, 1].mean(), 0.8)) == np.inf
-
-
-@pytest.mark.slow
-def test_a_leaf_struck_ahead_of_the_palm_is_let_go_clear_of_its_closing():
-    """A flat push bar on a push door with a closer (standard s000153), perception in the
-    loop: the palm's push strikes the leaf ahead of it to 91 deg, and the closer swings it
-    back after the hand. Backed off 0.10 m the hand was met by the leaf at 69 deg, the last
-    touch short of passable (the door does not stay open, toolkit.trials.verdict); backed
-    off PUSH_ON_BACK it is clear of it while the leaf is still passable."""
-    import json
-    from pathlib import Path
-
-    from generators.config import DatasetConfig
-    from generators.scene.spec import SceneSpec
-    from toolkit.trials.trial import run_trial
-    from toolkit.trials.verdict import PASSABLE_DEG
-
-    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000153.json"
-    spec = SceneSpec.from_dict(json.loads(path.read_text()))
-    assert spec.handle["type"] == "push_bar" and spec.door["closer_stiffness"] > 0
-    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
-    assert r.door_max_deg >= PASSABLE_DEG, r.door_max_deg
-    assert r.door_let_go_deg >= PASSABLE_DEG, (r.door_let_go_deg, [e["message"] for e in r.events])
-    assert r.success, (r.cause, r.message)

@@ -36,8 +36,8 @@ JAMB_SLIDE = 0.30  # m along the wall: the farthest base candidate of a push kep
 # (toolkit.trials.verdict).
 PUSH_ON_MARGIN = math.radians(15.0)
 PUSH_ON_RATE = 0.2  # rad/s, mean door speed of that push
-# m the hand backs off from the leaf at the push's end: a leaf swung after it by a closer
-# followed a 0.1 m back-off onto the pads before the trial ended.
+# m the hand backs off from such a door at the push's end: a leaf swung after it by the
+# closer followed a 0.1 m back-off onto the pads before the trial ended.
 PUSH_ON_BACK = 0.25
 
 
@@ -215,12 +215,9 @@ class Push(Skill):
             ctrl.follow(qs, seg_time=0.35)
         ctrl.soft = False
         ctrl.wait(0.3)
-        # Let go: back the hand off the leaf, clear of its closing whether or not the door
-        # pressed on the hand: a leaf the palm struck ahead of it (standard s000153, a flat
-        # push bar) swung back after the palm from 91 deg under its closer and met the hand
-        # at 69 deg, 0.10 m back.
+        # Let go: back the hand off the leaf.
         T = robot.tcp_pose(ctrl.q_cmd)
-        if self._clear_of_the_leaf(ctx, T):
+        if ctx.door_on_hand and self._clear_of_the_leaf(ctx, T):
             return
         back = T.copy()
         back[:3, 3] = T[:3, 3] - 0.10 * T[:3, 2]
