@@ -198,12 +198,18 @@ def test_a_knob_near_the_latch_edge_is_turned_back_when_its_hand_meets_the_jamb(
 
 
 @pytest.mark.slow
-def test_looks_that_disagree_on_the_handle_are_settled_by_a_look_centred_on_it():
+def test_looks_that_disagree_on_the_handle_are_settled_by_a_look_centred_on_it(monkeypatch):
     """A 0.59 m horizontal bar near the latch edge of a pull door, perception in the loop:
     the closer look, shifted toward the hinge to see the leaf's middle, cuts the bar at the
     image border and reads it as a lever; the first look saw a pull handle. A third look
-    centred on the handle sees it whole, agrees with the first, and the door opens."""
+    centred on the handle sees it whole, agrees with the first, and the door opens. The
+    closer look is staged at the leaf's middle as planned before it stood back for a handle
+    wider than its view (trial._closer_pose), which would keep the looks from disagreeing."""
     from generators.config import load_config
+    from toolkit.planning import look
+    from toolkit.trials import trial as trial_module
+    monkeypatch.setattr(trial_module, "_closer_pose",
+                        lambda ex, first, T_w1, T_base_camera, intr, cfg: look.look_base_pose(first, T_w1, T_base_camera))
     spec = _spec("s000022")
     assert spec.handle["type"] == "pull_handle" and spec.handle["params"]["orientation"] == "horizontal"
     r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
