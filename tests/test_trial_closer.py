@@ -26,6 +26,19 @@ def _spec(name: str) -> SceneSpec:
     return SceneSpec.from_dict(json.loads((SCENES / f"{name}.json").read_text()))
 
 
+def _assert_held_open_once_freed(r) -> None:
+    """The trial r's latch, once freed, never catches again through the release, reposition
+    and push, the door never comes back within the re-latch angle, and it is passable when
+    the hand last touches it."""
+    freed = next((i for i, s in enumerate(r.samples) if not s.latched), None)
+    assert freed is not None, [e["message"] for e in r.events]
+    after = [s for s in r.samples[freed:] if s.step in ("release", "reposition", "push")]
+    assert after and not any(s.latched for s in after), "the latch caught again after it was freed"
+    # The latch catches again only on a door this near shut.
+    assert min(s.hinge for s in after) > REENGAGE_ANGLE, min(math.degrees(s.hinge) for s in after)
+    assert r.door_let_go_deg >= PASSABLE_DEG, r.door_let_go_deg
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scene, handle", [("s000004", "lever"), ("s000005", "push_bar")])
 def test_a_push_door_with_a_size_3_closer_is_held_from_the_handle_on(scene, handle):
@@ -39,13 +52,7 @@ def test_a_push_door_with_a_size_3_closer_is_held_from_the_handle_on(scene, hand
     assert spec.handle["type"] == handle and spec.door["opening"] == "push"
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0,
                   disturbances=Disturbances(closer=3))
-    freed = next((i for i, s in enumerate(r.samples) if not s.latched), None)
-    assert freed is not None, [e["message"] for e in r.events]
-    after = [s for s in r.samples[freed:] if s.step in ("release", "reposition", "push")]
-    assert after and not any(s.latched for s in after), "the latch caught again after it was freed"
-    # The latch catches again only on a door this near shut.
-    assert min(s.hinge for s in after) > REENGAGE_ANGLE, min(math.degrees(s.hinge) for s in after)
-    assert r.door_let_go_deg >= PASSABLE_DEG, r.door_let_go_deg
+    _assert_held_open_once_freed(r)
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
 
@@ -64,9 +71,4 @@ def test_a_push_door_that_lags_the_backing_hand_is_held_from_the_hand():
     assert spec.handle["type"] == "lever" and spec.door["opening"] == "push"
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0,
                   disturbances=Disturbances(closer=3))
-    freed = next((i for i, s in enumerate(r.samples) if not s.latched), None)
-    assert freed is not None, [e["message"] for e in r.events]
-    after = [s for s in r.samples[freed:] if s.step in ("release", "reposition", "push")]
-    assert after and not any(s.latched for s in after), "the latch caught again after it was freed"
-    assert min(s.hinge for s in after) > REENGAGE_ANGLE, min(math.degrees(s.hinge) for s in after)
-    assert r.door_let_go_deg >= PASSABLE_DEG, r.door_let_go_deg
+    _assert_held_open_once_freed(r)

@@ -98,7 +98,6 @@ def _push_held(monkeypatch, lags, pads=None, handle_type="knob", beside=0.0):
     monkeypatch.setattr(swing, "lag", lambda ctx: next(it))
     monkeypatch.setattr(swing.Swing, "_turn_back", staticmethod(lambda ctx: turned_back.append(True)))
     monkeypatch.setattr(swing.Swing, "_ease_back", staticmethod(lambda ctx, p: None))
-    monkeypatch.setattr(swing, "_off_handle", lambda ctx: beside)
     pads = pads if pads is not None else [15.0] * len(lags)
 
     def move_to(q, **k):
@@ -111,7 +110,8 @@ def _push_held(monkeypatch, lags, pads=None, handle_type="knob", beside=0.0):
     ctrl = SimpleNamespace(move_to=move_to, wait=lambda *a: None, q_cmd=None, watch=None)
     sensors = SimpleNamespace(joint_positions=lambda: None,
                               finger_forces_any=lambda: {"finger_1": pads[len(moved) - 1], "finger_2": 15.0,
-                                                         "thumb": 15.0})
+                                                         "thumb": 15.0},
+                              finger_force_off_handle=lambda: beside)
     ctx = SimpleNamespace(ctrl=ctrl, sensors=sensors, log=lambda *a, **k: None, handle_type=handle_type)
     swing.Swing()._push_held(ctx, {"angle": math.radians(10.0)})
     return bool(turned_back), len(moved)

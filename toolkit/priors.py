@@ -54,6 +54,13 @@ def prior(name: str) -> float:
         raise KeyError(f"{name!r} is not in the priors catalogue (toolkit/priors.py)") from None
 
 
+def types_with(feature: str) -> tuple[str, ...]:
+    """The handle types whose prior `<type>.<feature>` is in the catalogue and set (value at
+    least 1), e.g. types_with("round"): the knobs."""
+    return tuple(t for t in HANDLE_TYPES if PRIORS.get(f"{t}.{feature}") is not None
+                 and PRIORS[f"{t}.{feature}"].value >= 1)
+
+
 # --- Handles and their mountings ------------------------------------------------------------
 # EN 1906 (lever handles and knobs) and ANSI/BHMA A156.3 / EN 1125 (exit devices) set tests of
 # strength, torque and durability, not the sizes of roses, housings or grips; where a figure

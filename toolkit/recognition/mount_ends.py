@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..priors import HANDLE_TYPES, PRIORS
+from ..priors import HANDLE_TYPES, types_with
 
 # The types with a free end over the bare leaf (`<type>.free_ends`, toolkit/priors.py).
-ONE_ENDED = tuple(t for t in HANDLE_TYPES if f"{t}.free_ends" in PRIORS and PRIORS[f"{t}.free_ends"].value >= 1)
+ONE_ENDED = types_with("free_ends")
 
 
 def both_ends_mounted(mount_ends: np.ndarray | None, share: float | None) -> bool:

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..priors import HANDLE_TYPES, PRIORS
+from ..priors import HANDLE_TYPES, types_with
 from .size_gate import SPAN_NOISE_K
 
 # The types whose grip is round about their spindle (`<type>.round`, toolkit/priors.py).
-ROUND = tuple(t for t in HANDLE_TYPES if f"{t}.round" in PRIORS and PRIORS[f"{t}.round"].value >= 1)
+ROUND = types_with("round")
 # The widths are read between these quantiles of the points' positions, so that a few stray
 # points do not set them.
 TAIL = 0.05

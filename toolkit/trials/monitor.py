@@ -67,6 +67,12 @@ class RobotSensors:
         """Tactile pads: finger -> normal force (N) on anything of the scene."""
         return gripper.finger_contact_forces(self.robot, self._body)
 
+    def finger_force_off_handle(self) -> float:
+        """Tactile pads: the most any finger presses (N) on the scene but the handle (the
+        leaf, the lining beside it)."""
+        on_handle = self.finger_forces()
+        return max(v - on_handle.get(f, 0.0) for f, v in self.finger_forces_any().items())
+
     def touching(self, min_fingers: int = 2, threshold: float = 0.5) -> bool:
         return sum(f > threshold for f in self.finger_forces().values()) >= min_fingers
 

@@ -16,7 +16,7 @@ from ..matcher import UNKNOWN
 from ..recognisers import make_recogniser
 from ..mount_ends import mounting_types
 from ..records import Observation
-from ..roundness import ROUND, grip_elongation, round_allows
+from ..roundness import grip_elongation, round_allows
 from ..size_gate import HORIZONTAL_COS, ROTATABLE, gate, given, possible_types, too_small
 
 
@@ -100,9 +100,9 @@ class RecognitionStage:
         sigma = 0.0 if obs.noise is None else float(obs.noise.sigma(max(float(obs.cuboid.center[2]), 0.0)))
         horizontal = abs(float(obs.cuboid.rotation[:, 0] @ np.asarray(obs.up, dtype=np.float64))) < HORIZONTAL_COS
         mounted = mounting_types(getattr(obs, "mount_ends", None), self._both_ends_share)
-        allowed = possible_types(span, sigma, horizontal, mounted)
+        sized = possible_types(span, sigma, horizontal, mounted)
         elongation, footprint = _grip_shape(obs)
-        allowed = round_allows(elongation, sigma, footprint, allowed)
+        allowed = round_allows(elongation, sigma, footprint, sized)
         clipped = getattr(obs.handle, "clipped", False)
         if clipped and too_small(span, sigma):
             return Classification(UNKNOWN, 0.0, f"the handle runs out of view at the image's border: its visible "
@@ -124,8 +124,7 @@ class RecognitionStage:
             other, p = gate(got[0], got[1][0], allowed) if got is not None else (None, 0.0)
             if other is None:
                 why = (f"both its ends show a mounting, which no {label} has" if label not in mounted
-                       else f"its grip is longer than wide, which no {label} is" if label in ROUND
-                       and label in possible_types(span, sigma, horizontal, mounted)
+                       else f"its grip is longer than wide, which no {label} is" if label in sized
                        else f"the handle is {span:.2f} m long, longer than any {label}")
                 return Classification(UNKNOWN, 0.0, f"{why} (toolkit/priors.py), and no other type fits"), math.nan
             label, score = other, p

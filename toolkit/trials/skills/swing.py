@@ -236,11 +236,12 @@ class Swing(Skill):
                     break
             else:
                 ctrl.wait(0.1)
-                if ctx.handle_type == "knob" and _off_handle(ctx) > FRAME_TOUCH:
+                beside = ctx.sensors.finger_force_off_handle() if ctx.handle_type == "knob" else 0.0
+                if beside > FRAME_TOUCH:
                     # Opened there, the digit against the lining is pushed onto it and
                     # drags the knob, and the leaf with it, back toward shut as the hand
                     # backs off (standard s000102: 190 N, the door from 11.7 to 7.7 deg).
-                    ctx.log("swing", f"a digit bears {_off_handle(ctx):.0f} N on the scene beside the knob at "
+                    ctx.log("swing", f"a digit bears {beside:.0f} N on the scene beside the knob at "
                                      "the end of the swing: the knob is turned back")
                     self._turn_back(ctx)
                 return
@@ -264,12 +265,11 @@ class Swing(Skill):
         ctrl.q_cmd = ctx.sensors.joint_positions()
         T = ctx.sensors.tcp_pose()
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
-        foot = arcs.foot_on_axis(T[:3, 3], c, k)
-        radius = float(np.linalg.norm(T[:3, 3] - foot))
+        radius = arcs.radius(T[:3, 3], c, k)
         if radius <= EASE_BACK:
             return
         back = -math.copysign(EASE_BACK / radius, p["angle"])
-        pos, rot = arcs.arc_waypoints(foot, k, T[:3, 3], back, 2, T[:3, :3])
+        pos, rot, _ = arcs.door_swing_arc(c, k, T[:3, 3], 0.0, back, 2, T[:3, :3])
         q, ok, _ = ctx.robot.solve_ik(pose(pos[-1], rot[-1]), ctrl.q_cmd, base_weight=50.0, restarts=0)
         if ok:
             ctrl.move_to(q, min_time=EASE_TIME, settle=0.0)
@@ -335,12 +335,6 @@ class Swing(Skill):
         raise ExecutionFailure("latch_not_freed", f"the door stalled: {max_carries(p['angle'])} carries turned the "
                                                   f"hand {math.degrees(p['angle'] - rest):.0f} deg of "
                                                   f"{math.degrees(p['angle']):.0f}")
-
-
-def _off_handle(ctx: SkillContext) -> float:
-    """N: the most any digit presses on the scene beside the handle (tactile pads)."""
-    on_handle = ctx.sensors.finger_forces()
-    return max(v - on_handle.get(f, 0.0) for f, v in ctx.sensors.finger_forces_any().items())
 
 
 def max_carries(angle: float) -> int:

@@ -157,7 +157,7 @@ def _about_spindle(ctx: SkillContext, p, x: np.ndarray, R: np.ndarray, angle: fl
     positive unlatching) about the spindle of the turn's parameters p."""
     k = ctx.world_R(p["axis"])
     k = k / np.linalg.norm(k)
-    pos, rot = arcs.arc_waypoints(arcs.foot_on_axis(x, ctx.world(p["axis_point"]), k), k, x, angle, 2, R)
+    pos, rot, _ = arcs.handle_turn_arc(ctx.world(p["axis_point"]), k, x, angle, 2, R)
     return pose(pos[-1], rot[-1])
 
 
@@ -234,8 +234,7 @@ class Unlatch(Skill):
         ctrl, sensors = ctx.ctrl, ctx.sensors
 
         def on_door() -> bool:
-            on_handle = sensors.finger_forces()
-            return max(v - on_handle[f] for f, v in sensors.finger_forces_any().items()) > SEAT_TOUCH
+            return sensors.finger_force_off_handle() > SEAT_TOUCH
 
         if on_door():
             # A grasp that put a fingertip on the door already is left as it is.
