@@ -175,6 +175,11 @@ def aggregate(scans: list[dict]) -> dict:
             err[f"gp_{rule}"].append(e[f"err_grasp_point_{rule}"])
         err["side"].append(bool(e["hinge_side_correct"]))
         side_by_type[s["gt"]].append(bool(e["hinge_side_correct"]))
+        for part in ("perp", "along"):
+            # The rotation centre of a rotatable handle against its true spindle axis.
+            v = e.get(f"err_rotation_center_axis_{part}")
+            if v is not None and np.isfinite(v):
+                err[f"rc_axis_{part}"].append(v)
         if np.isfinite(e["err_rotation_center"]):
             rc_by_substyle[f'{s["gt"]}/{s.get("substyle")}'].append(e["err_rotation_center"])
         if np.isfinite(e["err_hinge_direction_deg"]):
@@ -197,6 +202,9 @@ def report(split: str, r: dict) -> None:
         for rule in ("paper", "template"):
             v = 1000 * np.asarray(e.get(f"{key}_{rule}", []))
             print(f"  {name:15s} {rule:8s}: median {_pct(v, 50):7.1f} mm  p90 {_pct(v, 90):7.1f} mm  (n={len(v)})")
+    perp, along = (1000 * np.asarray(e.get(f"rc_axis_{k}", [])) for k in ("perp", "along"))
+    print(f"  rotation centre to the true spindle axis (default rule): perpendicular median {_pct(perp, 50):.1f} mm  "
+          f"p90 {_pct(perp, 90):.1f} mm, along it median {_pct(np.abs(along), 50):.1f} mm  (n={len(perp)})")
     print(f"  hinge direction error: median {_pct(e['hinge_deg'], 50):.2f} deg  p90 {_pct(e['hinge_deg'], 90):.2f} deg")
     # Percentiles of the hinge line distance keep the infinite ones (no axis estimated).
     hm = np.asarray(e["hinge_mm"]) if len(e["hinge_mm"]) else np.array([np.nan])
