@@ -14,33 +14,21 @@ from toolkit.recognition.mount_ends import both_ends_mounted, mounting_types
 from toolkit.recognition.pipeline import DoorPipeline
 from toolkit.recognition.stages.recognition import RecognitionStage
 
-LEAF, WALL, METAL, GRIP = [200, 180, 150], [90, 90, 90], [150, 150, 155], [60, 60, 60]
-
+from leaf_scans import FixedRecogniser, leaf_grid, leaf_scan
 
 def _scan(kind: str) -> PointCloud:
-    """An organised 640 x 480 scan (focal 580 px) of a leaf 1.2 m away with a horizontal grip
-    5.5 cm proud along x in [-0.12, 0.0] m at y = 0.1 m; kind: 'bar' (a metal foot plate 8 mm
-    proud under each end), 'lever' (a round metal rose under the end at x = 0 only), 'knob' (a
-    round knob in a rose), 'plain_bar' (feet of the leaf's own colour)."""
-    h, w, f, z = 480, 640, 580.0, 1.2
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
-    x, y = xn * z, yn * z
-    leaf = np.abs(x - 0.05) <= 0.4
+    """A leaf 1.2 m away with a horizontal grip 5.5 cm proud along x in [-0.12, 0.0] m at
+    y = 0.1 m; kind: 'bar' (a metal foot plate 8 mm proud under each end), 'lever' (a round
+    metal rose under the end at x = 0 only), 'knob' (a round knob in a rose), 'plain_bar'
+    (feet of the leaf's own colour)."""
+    x, y = leaf_grid()
     if kind == "knob":
-        grip = np.hypot(x, y - 0.1) < 0.03
-        mount = np.hypot(x, y - 0.1) < 0.04
+        grip, mount = np.hypot(x, y - 0.1) < 0.03, np.hypot(x, y - 0.1) < 0.04
     else:
         grip = (x >= -0.12) & (x <= 0.0) & (np.abs(y - 0.1) <= 0.01)
         feet = (np.abs(y - 0.1) <= 0.02) & ((np.abs(x + 0.11) <= 0.02) | (np.abs(x + 0.01) <= 0.02))
         mount = {"bar": feet, "plain_bar": feet, "lever": np.hypot(x, y - 0.1) < 0.028}[kind]
-    depth = np.where(leaf, z - np.where(grip, 0.055, np.where(mount, 0.008, 0.0)), z + 0.02)
-    col = np.where(leaf[..., None], LEAF, WALL)
-    if kind != "plain_bar":
-        col = np.where(mount[..., None], METAL, col)
-    col = np.where(grip[..., None], GRIP, col)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
-    return PointCloud(pts, col.reshape(-1, 3).astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+    return leaf_scan(grip, mount, mount_colour=kind != "plain_bar")
 
 
 @pytest.fixture(scope="module")
@@ -49,24 +37,12 @@ def observations():
     return {k: pipe.observe(_scan(k)) for k in ("bar", "lever", "knob", "plain_bar")}
 
 
-class _Lever:
-    """A recogniser that calls every handle a lever (0.9), the rest of its probability on a
-    pull handle (0.08) and a push bar (0.02): the short bar's confident wrong answer."""
-
-    def __init__(self, library, label="lever", proba=(0.0, 0.9, 0.08, 0.02)):
-        self.library, self.label, self.proba = library, label, np.array(proba)
-
-    def predict(self, d, f, colour=True):
-        return np.array([self.label]), np.array([self.proba.max()])
-
-    def predict_proba(self, d, f, colour=True):
-        return np.array(["knob", "lever", "pull_handle", "push_bar"]), self.proba[None]
-
-
-def _stage(share=0.2, **kw):
+def _stage(share=0.2, proba=(0.0, 0.9, 0.08, 0.02)):
+    """The stage with a classifier that calls every handle a lever (0.9) unless `proba` says
+    otherwise: the short bar's confident wrong answer."""
     from toolkit.recognition.config import RecognitionConfig
     stage = RecognitionStage(RecognitionConfig(both_ends_share=share), library=[object()])
-    stage._recogniser = _Lever(stage.library, **kw)
+    stage._recogniser = FixedRecogniser(stage.library, proba)
     return stage
 
 
@@ -106,7 +82,7 @@ def test_a_lever_on_one_rose_and_a_plain_bar_keep_the_classifier_label(observati
 
 
 def test_a_knob_in_its_rose_keeps_its_label_and_no_lever_is_made_of_it(observations):
-    knob = _stage(label="knob", proba=(0.9, 0.06, 0.03, 0.01))
+    knob = _stage(proba=(0.9, 0.06, 0.03, 0.01))
     assert knob.run(observations["knob"]).label == "knob"
     # Called a lever with nothing else probable, it is unknown, with the mounting's reason.
     c = _stage(proba=(0.0, 1.0, 0.0, 0.0)).run(observations["knob"])

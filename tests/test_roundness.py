@@ -14,6 +14,8 @@ from toolkit.recognition.roundness import TAIL, grip_elongation, round_allows
 from toolkit.recognition.size_gate import SPAN_NOISE_K
 from toolkit.recognition.stages.recognition import RecognitionStage
 
+from leaf_scans import FixedRecogniser, leaf_grid, leaf_scan
+
 NORMAL = np.array([0.0, 0.0, 1.0])  # the door in z = 0, the handle standing toward +z
 PITCH = 0.002  # m between the synthetic points
 
@@ -66,40 +68,15 @@ def test_the_round_types_are_ruled_out_past_the_noise_and_the_pixels():
 
 
 def _scan(kind: str) -> PointCloud:
-    """An organised 640 x 480 scan (focal 580 px) of a leaf 1.2 m away with, at (-0.06, 0.1) m,
-    a lever's horizontal grip 12 x 2 cm 5.5 cm proud ('lever') or a knob's 6 cm round cap
-    ('knob'), each in front of a round rose 8 mm proud."""
-    h, w, f, z = 480, 640, 580.0, 1.2
-    rows, cols = np.mgrid[0:h, 0:w]
-    xn, yn = (cols - w / 2) / f, (rows - h / 2) / f
-    x, y = xn * z, yn * z
-    leaf = np.abs(x - 0.05) <= 0.4
+    """A leaf 1.2 m away with, at (-0.06, 0.1) m, a lever's horizontal grip 12 x 2 cm 5.5 cm
+    proud ('lever') or a knob's 6 cm round cap ('knob'), each in front of a round rose 8 mm proud."""
+    x, y = leaf_grid()
     if kind == "knob":
-        grip = np.hypot(x + 0.06, y - 0.1) < 0.03
-        rose = np.hypot(x + 0.06, y - 0.1) < 0.04
+        grip, rose = np.hypot(x + 0.06, y - 0.1) < 0.03, np.hypot(x + 0.06, y - 0.1) < 0.04
     else:
         grip = (np.abs(x + 0.06) <= 0.06) & (np.abs(y - 0.1) <= 0.01)
         rose = np.hypot(x, y - 0.1) < 0.028
-    depth = np.where(leaf, z - np.where(grip, 0.055, np.where(rose, 0.008, 0.0)), z + 0.02)
-    col = np.where(leaf[..., None], [200, 180, 150], [90, 90, 90])
-    col = np.where(rose[..., None], [150, 150, 155], col)
-    col = np.where(grip[..., None], [60, 60, 60], col)
-    pts = np.stack([xn * depth, yn * depth, depth], axis=-1).reshape(-1, 3)
-    return PointCloud(pts, col.reshape(-1, 3).astype(np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
-
-
-class _Knob:
-    """A recogniser that calls every handle a knob (0.94), a lever next (0.06): the confident
-    wrong answer of a D435's lever whose cluster looks round."""
-
-    def __init__(self, library):
-        self.library, self.proba = library, np.array([0.94, 0.06, 0.0, 0.0])
-
-    def predict(self, d, f, colour=True):
-        return np.array(["knob"]), np.array([0.94])
-
-    def predict_proba(self, d, f, colour=True):
-        return np.array(["knob", "lever", "pull_handle", "push_bar"]), self.proba[None]
+    return leaf_scan(grip, rose)
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +87,8 @@ def observations():
 
 def _stage():
     stage = RecognitionStage(RecognitionConfig(), library=[object()])
-    stage._recogniser = _Knob(stage.library)
+    # Every handle a knob (0.94), a lever next: a D435 lever whose cluster looks round.
+    stage._recogniser = FixedRecogniser(stage.library, (0.94, 0.06, 0.0, 0.0))
     return stage
 
 
