@@ -7,7 +7,9 @@ LEVER_TRAVEL), and stops early at the handle's stop, felt as the hand
 lagging its commanded turn (encoders), or as the wrist force, or its moment about the
 spindle at the grip's radius, rising past what a door's operable parts may need
 (STOP_FORCE_RISE; on a lever asked at its free end, so felt larger at a hand nearer the
-spindle). A stop is reported only where the hand had followed its commanded arc
+spindle). A knob held by friction ends its turn at the lag alone: the wrist's moment about
+its spindle is bounded by the pads' sliding friction, and a return spring that asks most of
+the grip reads as the stop (`_turn`). A stop is reported only where the hand had followed its commanded arc
 (the arm's encoders) through more than its own lag allowance (STOP_LAG) before it was held
 back: held back sooner, the handle has not been seen to turn at all. On a lever, the
 fingers pushed open by the lever (the hand's encoders) are its stop as well: the lever
@@ -24,8 +26,7 @@ beyond it (the tactile reading on the scene but the handle) and stops just short
 (`_seat`): held at its grip's margin against its return spring, a knob kept turned by the
 pads alone spun back into its latch while a test push drew the leaf through the same pads'
 friction; seated, the fingertips carry the push onto the leaf (a normal force, no friction
-asked of the pads), and the hand turns on through the test (TEST_TURN_ON), its pads
-dragging the knob toward its stop rather than holding it still against its spring. Then a
+asked of the pads). Then a
 small test pull (or push) along the door's opening direction: if the hand, measured by its
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
@@ -85,11 +86,10 @@ LATCH_TRIES = 2
 # rose with about 100 N and lifted the pads off the knob (standard s000032); a millimetre off,
 # the pads keep their grip and the test push meets the leaf at once.
 SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.03, 1.0, 0.001
-# rad: how much farther a seated hand turns a knob during its test push. Held still, the
-# pads let a knob at its grip's margin creep back into its latch under its spring as the
-# push began (0.97 to 0.84 rad in 0.3 s on s000032); turning on, they drag it forward with
-# their sliding friction. 10 deg did not keep it out of the latch there, 20 did.
-TEST_TURN_ON = math.radians(20.0)
+# rad: how far a seated hand turns back before the swing. The turn to the limit leaves the
+# hand 20-25 deg past a knob at its stop; so turned, the thumb met the leaf with 400-1000 N
+# as the hand left the knob (standard s000177).
+UNSEAT_TURN_BACK = math.radians(20.0)
 # m: where along a lever each try after the first grasps it, from the planned grasp point
 # toward the lever's free end (`Unlatch._retry_grasp`): a few millimetres, about the
 # perceived grasp point's error; first inward, where both fingers on top stay on the lever
@@ -201,7 +201,7 @@ class Unlatch(Skill):
             seated = self._seat(ctx)
             report = self._turn(ctx, p, upto)
             ctx.ctrl.wait(0.2)
-            if self._door_gives(ctx, p if seated else None):
+            if self._door_gives(ctx):
                 if seated:
                     self._unseat(ctx, p)
                 if ctx.handle_type == "knob":
@@ -261,14 +261,13 @@ class Unlatch(Skill):
         return went - SEAT_CLEAR if touched else 0.0
 
     def _unseat(self, ctx: SkillContext, p) -> None:
-        """The leaf out of its frame, its latch cannot catch again: the hand turns back the
-        test's TEST_TURN_ON, to the turn the swing expects (turned on, the thumb met the leaf
-        with 400-1000 N as the hand left the knob, standard s000177). It stays in along the
+        """The leaf out of its frame, its latch cannot catch again: the hand turns back
+        UNSEAT_TURN_BACK, toward the turn the swing expects. It stays in along the
         knob: drawn back out with the pads on it, it pulled the leaf back into its latch
         (s000111)."""
         ctrl = ctx.ctrl
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
-        back = _about_spindle(ctx, p, T[:3, 3], T[:3, :3], -TEST_TURN_ON)
+        back = _about_spindle(ctx, p, T[:3, 3], T[:3, :3], -UNSEAT_TURN_BACK)
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3, settle=0.0)
 
     def _preturn(self, ctx: SkillContext, p) -> float:
@@ -367,6 +366,13 @@ class Unlatch(Skill):
             stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
             stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
         flex_max = finger_flex(ctx)
+        # A knob held by friction ends its turn at the hand's lag alone, not at a rise of the
+        # wrist's force or moment: its spring at the unlatch angle asks 0.8-1.2 N m where the
+        # operating-force rise at a 20-25 mm grip stands at 0.9-1.1 N m, and turns stopped
+        # there within 0.01 rad past the latch (standard s000054, s000130; seed 7 s000113)
+        # crept back into it before the test push. Turned on, the pads slide round a knob at
+        # its stop, holding it there with their sliding friction: that overdrives nothing.
+        pinched = ctx.hold == "contact" and ctx.handle_type == "knob"
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
         for i in range(1, n + 1):
@@ -389,7 +395,7 @@ class Unlatch(Skill):
                 # The moment of the first step is the handle's spring and friction with the
                 # arm's own loading of the grip: the baseline of the rise.
                 m0 = moment
-            elif lag > STOP_LAG or force_rise > stop_force or moment - m0 > stop_moment or \
+            elif lag > STOP_LAG or (not pinched and (force_rise > stop_force or moment - m0 > stop_moment)) or \
                     (pushed_open and ctx.handle_type != "knob"):
                 stopped = (i, lag, moment, force_rise, yielded)
                 break
@@ -444,11 +450,12 @@ class Unlatch(Skill):
 
     # --- the test ---------------------------------------------------------------------------
 
-    def _door_gives(self, ctx: SkillContext, turn=None) -> bool:
+    def _door_gives(self, ctx: SkillContext) -> bool:
         """A small test pull or push along the door's opening direction at the hand: whether
         the hand got there (the door moves) or was held back (latched). Where the door gave
-        the hand stays; where not, it goes back. turn: the turn's parameters where the hand
-        turns on TEST_TURN_ON about the spindle meanwhile (a seated knob), else None."""
+        the hand stays; where not, it goes back. A seated hand turns no farther meanwhile:
+        turned on 20 deg round a knob at its stop, the knob spun back into its latch with
+        the leaf 0.26 deg out, twice; held still, the leaf left its frame (standard s000130)."""
         swing = ctx.step("swing")
         if swing is None:
             return True
@@ -465,8 +472,6 @@ class Unlatch(Skill):
         touch0 = to_hand_frame(T0m, touch0w)
         target = T.copy()
         target[:3, 3] += TEST_TRAVEL * d
-        if turn is not None:
-            target = _about_spindle(ctx, turn, target[:3, 3], target[:3, :3], TEST_TURN_ON)
         ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="test pull"), min_time=TEST_TIME, settle=0.2)
         Tm = sensors.tcp_pose()
         moved = float((Tm[:3, 3] - p0) @ d)
