@@ -342,12 +342,14 @@ def test_a_knob_at_its_grips_margin_is_kept_turned_by_a_seated_hand():
     0.84), it crept back through the pads as the hand held still and spun into its latch
     while the test push drew the leaf through the same pads, twice (the door at 0 deg).
     Seated with the fingertips a millimetre off the leaf and turning on through the test,
-    the hand pushes the leaf out of its frame with the knob still turned past its latch."""
+    the hand pushes the leaf out of its frame with the knob still turned past its latch (a
+    test push with the turn held still let it spin back with the leaf 0.3-0.4 deg out)."""
     spec = _spec("s000032")
     assert spec.handle["type"] == "knob" and spec.door["opening"] == "push"
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
     tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
-    assert tests and tests[0]["gave"], [e["message"] for e in r.events]
+    gave = [e for e in tests if e["gave"]]
+    assert gave and gave[0]["turned_on"], [e["message"] for e in r.events]
     assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)
@@ -435,6 +437,29 @@ def test_a_lever_that_slid_off_the_fingers_is_grasped_again_elsewhere_along_it()
     shifted = [e for e in r.events if e["kind"] == "unlatch" and "shift" in e]
     assert shifted, [e["message"] for e in r.events]
     assert r.handle_max >= build_scene_model(spec).handle.unlatch, r.handle_max
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_knob_whose_spring_asks_the_operating_force_is_turned_on_to_its_stop():
+    """A tulip knob on a push door (standard s000130) whose spring at its 0.90 rad unlatch
+    angle asks 1.13 N m, what the rise of twice the operating force of accessible hardware
+    comes to at its 24 mm grip: read as the knob's stop, the turn ended 0.01 rad past the
+    latch, the knob crept back into it as the hand held still and both test pushes found the
+    door latched (at 0.015 deg). Turned on to the hand's lag, the pads slide round the knob
+    at its stop and hold it there, and the door gives to the first test push, the hand's
+    turn held still through it (turning on, the knob spun back with the leaf 0.26 deg out)."""
+    from generators.scene.urdf import build_scene_model
+    spec = _spec("s000130")
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    unlatch = build_scene_model(spec).handle.unlatch
+    # Well past the latch: at least half of the rest of the knob's travel beyond it.
+    assert r.handle_max >= unlatch + 0.5 * (spec.handle["params"]["upper_limit"] - unlatch), (r.handle_max, unlatch)
+    tests = [e for e in r.events if e["kind"] == "unlatch" and "gave" in e]
+    assert tests and tests[0]["gave"] and not tests[0]["turned_on"], [e["message"] for e in r.events]
     assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)

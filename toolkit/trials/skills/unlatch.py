@@ -7,7 +7,7 @@ LEVER_TRAVEL), and stops early at the handle's stop, felt as the hand
 lagging its commanded turn (encoders), or as the wrist force, or its moment about the
 spindle at the grip's radius, rising past what a door's operable parts may need
 (STOP_FORCE_RISE; on a lever asked at its free end, so felt larger at a hand nearer the
-spindle). A knob held by friction ends its turn at the lag alone: the wrist's moment about
+spindle). A knob on a push door held by friction ends its turn at the lag alone: the wrist's moment about
 its spindle is bounded by the pads' sliding friction, and a return spring that asks most of
 the grip reads as the stop (`_turn`). A stop is reported only where the hand had followed its commanded arc
 (the arm's encoders) through more than its own lag allowance (STOP_LAG) before it was held
@@ -26,7 +26,9 @@ beyond it (the tactile reading on the scene but the handle) and stops just short
 (`_seat`): held at its grip's margin against its return spring, a knob kept turned by the
 pads alone spun back into its latch while a test push drew the leaf through the same pads'
 friction; seated, the fingertips carry the push onto the leaf (a normal force, no friction
-asked of the pads). Then a
+asked of the pads). The first test push holds the hand's turn still, the next turns on
+through the test (TEST_TURN_ON), its pads dragging the knob toward its stop: either has
+let a knob spin back into its latch where the other freed it. Then a
 small test pull (or push) along the door's opening direction: if the hand, measured by its
 encoders, gets most of the way and the handle with it, as the touch on the pads shows it in
 the world (a hand sliding along a knob that stays moves as far as one holding a door that
@@ -90,6 +92,12 @@ SEAT_STEP, SEAT_STEP_TIME, SEAT_TRAVEL, SEAT_TOUCH, SEAT_CLEAR = 0.001, 0.05, 0.
 # hand 20-25 deg past a knob at its stop; so turned, the thumb met the leaf with 400-1000 N
 # as the hand left the knob (standard s000177).
 UNSEAT_TURN_BACK = math.radians(20.0)
+# rad: how much farther a seated hand turns a knob during every second test push. Held
+# still, the pads let a ball knob at its stop spin back into its latch with the leaf 0.3-0.4
+# deg out of its frame (standard s000032), turning on they kept it turned and the leaf gave;
+# a tulip knob spun back under the pads turning on (0.26 deg out, s000130) and stayed turned
+# under the pads held still. 10 deg did not keep s000032's knob out of its latch, 20 did.
+TEST_TURN_ON = math.radians(20.0)
 # m: where along a lever each try after the first grasps it, from the planned grasp point
 # toward the lever's free end (`Unlatch._retry_grasp`): a few millimetres, about the
 # perceived grasp point's error; first inward, where both fingers on top stay on the lever
@@ -167,6 +175,13 @@ def _count_grip_gave(ctx: SkillContext, turned: float) -> None:
     ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
 
 
+def _seated_knob(ctx: SkillContext) -> bool:
+    """A knob on a push door held by friction: the hand is seated on it (`Unlatch._seat`)."""
+    swing = ctx.step("swing")
+    return ctx.handle_type == "knob" and ctx.hold == "contact" and swing is not None and \
+        swing.params["direction"] == "push"
+
+
 class Unlatch(Skill):
     name = "unlatch"
 
@@ -201,9 +216,10 @@ class Unlatch(Skill):
             seated = self._seat(ctx)
             report = self._turn(ctx, p, upto)
             ctx.ctrl.wait(0.2)
-            if self._door_gives(ctx):
+            turn_on = seated and attempt % 2 == 1
+            if self._door_gives(ctx, p if turn_on else None):
                 if seated:
-                    self._unseat(ctx, p)
+                    self._unseat(ctx, p, turn_on)
                 if ctx.handle_type == "knob":
                     # The latch is free: the swing holds the leaf, not the knob's spring. Its
                     # distal joints pressing on (KNOB_CLOSE_DISTAL), pads on pull knobs held
@@ -227,9 +243,7 @@ class Unlatch(Skill):
         """On a knob of a push door held by friction: in along the approach until a finger
         touches the door beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
         hand stays; 0 where no finger touched (the hand back at its grasp)."""
-        swing = ctx.step("swing")
-        if ctx.handle_type != "knob" or ctx.hold != "contact" or swing is None or \
-                swing.params["direction"] != "push":
+        if not _seated_knob(ctx):
             return 0.0
         ctrl, sensors = ctx.ctrl, ctx.sensors
 
@@ -260,14 +274,15 @@ class Unlatch(Skill):
                 + f": pads {pads} N", seat=went - SEAT_CLEAR, seat_touched=touched)
         return went - SEAT_CLEAR if touched else 0.0
 
-    def _unseat(self, ctx: SkillContext, p) -> None:
+    def _unseat(self, ctx: SkillContext, p, turned_on: bool) -> None:
         """The leaf out of its frame, its latch cannot catch again: the hand turns back
-        UNSEAT_TURN_BACK, toward the turn the swing expects. It stays in along the
+        UNSEAT_TURN_BACK, and the test's TEST_TURN_ON where it turned on (`turned_on`),
+        toward the turn the swing expects. It stays in along the
         knob: drawn back out with the pads on it, it pulled the leaf back into its latch
         (s000111)."""
         ctrl = ctx.ctrl
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
-        back = _about_spindle(ctx, p, T[:3, 3], T[:3, :3], -UNSEAT_TURN_BACK)
+        back = _about_spindle(ctx, p, T[:3, 3], T[:3, :3], -UNSEAT_TURN_BACK - (TEST_TURN_ON if turned_on else 0.0))
         ctrl.move_to(ctrl.ik(back, ctrl.q_cmd, base_weight=50.0, what="unseat"), min_time=0.3, settle=0.0)
 
     def _preturn(self, ctx: SkillContext, p) -> float:
@@ -366,13 +381,15 @@ class Unlatch(Skill):
             stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
             stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
         flex_max = finger_flex(ctx)
-        # A knob held by friction ends its turn at the hand's lag alone, not at a rise of the
-        # wrist's force or moment: its spring at the unlatch angle asks 0.8-1.2 N m where the
+        # A seated knob ends its turn at the hand's lag alone, not at a rise of the wrist's
+        # force or moment: its spring at the unlatch angle asks 0.8-1.2 N m where the
         # operating-force rise at a 20-25 mm grip stands at 0.9-1.1 N m, and turns stopped
         # there within 0.01 rad past the latch (standard s000054, s000130; seed 7 s000113)
         # crept back into it before the test push. Turned on, the pads slide round a knob at
         # its stop, holding it there with their sliding friction: that overdrives nothing.
-        pinched = ctx.hold == "contact" and ctx.handle_type == "knob"
+        # Not on a pull door: there the knob so turned was held through the swing with its
+        # pads at 371 N, past their limit (standard s000145).
+        pinched = _seated_knob(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
         for i in range(1, n + 1):
@@ -450,12 +467,11 @@ class Unlatch(Skill):
 
     # --- the test ---------------------------------------------------------------------------
 
-    def _door_gives(self, ctx: SkillContext) -> bool:
+    def _door_gives(self, ctx: SkillContext, turn=None) -> bool:
         """A small test pull or push along the door's opening direction at the hand: whether
         the hand got there (the door moves) or was held back (latched). Where the door gave
-        the hand stays; where not, it goes back. A seated hand turns no farther meanwhile:
-        turned on 20 deg round a knob at its stop, the knob spun back into its latch with
-        the leaf 0.26 deg out, twice; held still, the leaf left its frame (standard s000130)."""
+        the hand stays; where not, it goes back. turn: the turn's parameters where the hand
+        turns on TEST_TURN_ON about the spindle meanwhile (a seated knob), else None."""
         swing = ctx.step("swing")
         if swing is None:
             return True
@@ -472,6 +488,8 @@ class Unlatch(Skill):
         touch0 = to_hand_frame(T0m, touch0w)
         target = T.copy()
         target[:3, 3] += TEST_TRAVEL * d
+        if turn is not None:
+            target = _about_spindle(ctx, turn, target[:3, 3], target[:3, :3], TEST_TURN_ON)
         ctrl.move_to(ctrl.ik(target, ctrl.q_cmd, base_weight=50.0, what="test pull"), min_time=TEST_TIME, settle=0.2)
         Tm = sensors.tcp_pose()
         moved = float((Tm[:3, 3] - p0) @ d)
@@ -502,7 +520,7 @@ class Unlatch(Skill):
                            f"the hand moved {1000 * moved:.0f} of {1000 * TEST_TRAVEL:.0f} mm, "
                            f"the handle under its pads {handle_mm} mm: "
                            + ("the door gives" if gave else "the door holds"), moved=moved, handle_moved=handle,
-                gave=gave)
+                gave=gave, turned_on=turn is not None)
         if not gave:
             ctrl.move_to(q_back, settle=0.1)
         return gave
