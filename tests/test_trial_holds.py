@@ -379,6 +379,27 @@ def test_a_knob_on_a_pull_door_is_gripped_by_the_distal_drives_as_well():
 
 
 @pytest.mark.slow
+def test_a_ball_knob_on_a_pull_door_is_taken_again_at_its_widest_section():
+    """A 25 mm ball knob on a pull door (standard s000150): closed on at the planned grasp
+    point, the pads sat on the ball's front slope and squeezed it toward the door, the knob
+    pushing the hand back out with over half their force; the turn left the knob in its
+    latch and the test pull drew the hand off the knob, twice. Taken again deeper, where
+    the knob no longer pushes the hand out, the knob is turned past its unlatch angle and
+    the door pulled open within the pads' force limit."""
+    from toolkit.trials.skills.reach import KNOB_DEEPEN_MAX
+    spec = _spec("s000150")
+    assert spec.handle["type"] == "knob" and spec.handle["substyle"] == "ball"
+    assert spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    deeper = [e["deeper"] for e in r.events if e["kind"] == "grasp" and "deeper" in e]
+    assert len(deeper) == 1 and 0.0 < deeper[0] <= KNOB_DEEPEN_MAX, [e["message"] for e in r.events]
+    assert r.handle_max >= spec.handle["params"]["unlatch"], r.handle_max
+    assert r.criteria["unlatched_by_hand"] and r.door_max_deg >= 70.0, r.door_max_deg
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
 def test_a_push_door_pushed_open_from_closed_keeps_the_base_off_the_wall():
     """A bar on a push door, its leaf pushed open by the palm from closed: with no approach
     to the handle in the plan the push had no wall to hold the base in front of, and the base

@@ -27,6 +27,15 @@ REOPEN_TIME_MAX, PRESS_OPEN_TIME_MAX = 0.4, 0.3
 # the approach left alone, m/N, m per move, moves.
 CENTRED_GRIPS = ("pull_handle", "push_bar")
 CENTRE_DEADBAND, CENTRE_ADMITTANCE, CENTRE_STEP, CENTRE_MOVES = 20.0, 1e-4, 0.008, 3
+# A knob of a pull door, closed on (its distal joints past it, KNOB_CLOSE_DISTAL), that pushes
+# the hand back out along the approach with more than KNOB_OUT_FRACTION of the pads' summed
+# normal force: the pads sit on the knob's front slope, ahead of its widest section, their
+# normals tilted out by about asin(push / sum) (`deepen_on_knob`). There a 25 mm ball knob
+# (standard s000150) pushed the hand out with 35 N of the pads' 61: it turned with the pads
+# short of its spring at the unlatch angle, and the test pull drew the hand off it. The hand
+# takes it again that much deeper, KNOB_DEEPEN_MAX (m) at most: 5 and 10 mm deeper the
+# knob was turned past its latch and the door pulled open.
+KNOB_OUT_FRACTION, KNOB_DEEPEN_MAX = 0.25, 0.010
 
 
 class Approach(Skill):
@@ -100,6 +109,37 @@ def centre_on_grip(ctx: SkillContext) -> None:
                          f"{1000 * float(np.linalg.norm(d)):.0f} mm its way", force=mag)
 
 
+def deepen_on_knob(ctx: SkillContext, p, approach: np.ndarray, forces: dict[str, float]) -> None:
+    """A knob pushing the closed hand back out along `approach` (plan frame, unit, into the
+    door) by more than KNOB_OUT_FRACTION of the pads' summed normal force `forces` (N) is
+    taken again deeper (see KNOB_OUT_FRACTION): by where the widest section lies on a round
+    knob whose pads touch it at their distance r from the approach line through the TCP
+    with normals tilted out by asin(push / sum), r tan(tilt), KNOB_DEEPEN_MAX at most."""
+    sensors = ctx.sensors
+    a = ctx.world_R(approach)
+    total = sum(forces.values())
+    out = -float(sensors.wrist_force() @ a)
+    if total <= 0 or out <= KNOB_OUT_FRACTION * total:
+        return
+    tilt = math.asin(min(out / total, 1.0))
+    x = sensors.tcp_pose()[:3, 3]
+    radii = [float(np.linalg.norm(np.cross(c - x, a))) for c in sensors.finger_contact_points().values()]
+    if not radii:
+        return
+    depth = min(float(np.median(radii)) * math.tan(tilt), KNOB_DEEPEN_MAX)
+    ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
+    ctx.hand_settles(REOPEN_TIME_MAX)
+    # From where the hand closed (a grasp closed again off the planned point stays off it).
+    target = ctx.plan_tcp()[:3, 3] + depth * approach
+    ctx.in_from_here(target, p["tcp_orientation"], "regrasp", n=3)
+    again = ctx.close_hand()
+    ctx.log("grasp", f"the knob pushes the hand out {out:.0f} N of the pads' {total:.0f}: the pads are ahead of "
+                     f"its widest section; closed again {1000 * depth:.0f} mm deeper, pads "
+                     + ", ".join(f"{v:.0f}" for v in again.values()) + " N", push_out=out, deeper=depth)
+    if touching_fingers(again) < 2:
+        raise ExecutionFailure("slipped", f"the fingers do not hold the knob taken deeper (forces {again})")
+
+
 def touching_fingers(forces: dict[str, float]) -> int:
     return sum(f > TOUCH for f in forces.values())
 
@@ -144,9 +184,11 @@ class Grasp(Skill):
         if touching_fingers(forces) < 2:
             raise ExecutionFailure("slipped", f"the fingers do not hold the handle (forces {forces})")
         swing = ctx.step("swing")
-        if ctx.hold == "contact" and ctx.handle_type in CENTRED_GRIPS and swing is not None \
-                and swing.params["direction"] == "pull":
+        pulled = ctx.hold == "contact" and swing is not None and swing.params["direction"] == "pull"
+        if pulled and ctx.handle_type in CENTRED_GRIPS:
             centre_on_grip(ctx)
+        if pulled and ctx.handle_type == "knob":
+            deepen_on_knob(ctx, p, approach, forces)
         ctx.attach()
         ctx.ctrl.soft = True
 

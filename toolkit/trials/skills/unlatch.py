@@ -321,6 +321,13 @@ class Unlatch(Skill):
         return max(float(beyond), 0.0)
 
     @staticmethod
+    def _pulled_knob(ctx: SkillContext) -> bool:
+        """A knob of a pull door held by friction."""
+        swing = ctx.step("swing")
+        return ctx.handle_type == "knob" and ctx.hold == "contact" and swing is not None and \
+            swing.params["direction"] == "pull"
+
+    @staticmethod
     def _limits(ctx: SkillContext, p) -> list[float]:
         """How far (rad from rest) each try turns the handle: LATCH_TRIES times to the turn
         limit, on a lever after a first try to its usual travel (LEVER_TRAVEL)."""
@@ -366,6 +373,13 @@ class Unlatch(Skill):
             r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
             stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
             stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
+        if self._pulled_knob(ctx):
+            # A knob's own spring asks up to 1.2 N m at its unlatch angle (toolkit.trials.mechanism),
+            # more than the operating force at a 20-25 mm knob's pads: read as a stop, it
+            # ended the turn short of the latch (standard s000065 at 0.81 rad against 0.87,
+            # s000150 taken at its widest section at 0.79 against 0.81). Its stop is the hand
+            # held back (STOP_LAG) or the wrist force's rise.
+            stop_moment = math.inf
         flex_max = finger_flex(ctx)
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
