@@ -379,13 +379,13 @@ def test_a_knob_on_a_pull_door_is_gripped_by_the_distal_drives_as_well():
 
 
 @pytest.mark.slow
-def test_a_ball_knob_on_a_pull_door_is_taken_again_at_its_widest_section():
+def test_a_ball_knob_on_a_pull_door_is_gripped_at_its_widest_section():
     """A 25 mm ball knob on a pull door (standard s000150): closed on at the planned grasp
     point, the pads sat on the ball's front slope and squeezed it toward the door, the knob
     pushing the hand back out with over half their force; the turn left the knob in its
-    latch and the test pull drew the hand off the knob, twice. Taken again deeper, where
-    the knob no longer pushes the hand out, the knob is turned past its unlatch angle and
-    the door pulled open within the pads' force limit."""
+    latch and the test pull drew the hand off the knob, twice. The closed hand slid in
+    along it toward its widest section, the knob is turned past its unlatch angle and the
+    door pulled open within the pads' force limit."""
     from toolkit.trials.skills.reach import KNOB_DEEPEN_MAX
     spec = _spec("s000150")
     assert spec.handle["type"] == "knob" and spec.handle["substyle"] == "ball"

@@ -32,9 +32,9 @@ CENTRE_DEADBAND, CENTRE_ADMITTANCE, CENTRE_STEP, CENTRE_MOVES = 20.0, 1e-4, 0.00
 # normal force: the pads sit on the knob's front slope, ahead of its widest section, their
 # normals tilted out by about asin(push / sum) (`deepen_on_knob`). There a 25 mm ball knob
 # (standard s000150) pushed the hand out with 35 N of the pads' 61: it turned with the pads
-# short of its spring at the unlatch angle, and the test pull drew the hand off it. The hand
-# takes it again that much deeper, KNOB_DEEPEN_MAX (m) at most: 5 and 10 mm deeper the
-# knob was turned past its latch and the door pulled open.
+# short of its spring at the unlatch angle, and the test pull drew the hand off it. The
+# closed hand slides that much deeper along it, KNOB_DEEPEN_MAX (m) at most: 5 and 10 mm
+# deeper the knob was turned past its latch and the door pulled open.
 KNOB_OUT_FRACTION, KNOB_DEEPEN_MAX = 0.25, 0.010
 
 
@@ -112,7 +112,8 @@ def centre_on_grip(ctx: SkillContext) -> None:
 def deepen_on_knob(ctx: SkillContext, p, approach: np.ndarray, forces: dict[str, float]) -> None:
     """A knob pushing the closed hand back out along `approach` (plan frame, unit, into the
     door) by more than KNOB_OUT_FRACTION of the pads' summed normal force `forces` (N) is
-    taken again deeper (see KNOB_OUT_FRACTION): by where the widest section lies on a round
+    gripped deeper (see KNOB_OUT_FRACTION), the closed hand sliding in along it, the fingers
+    closed again there: by where the widest section lies on a round
     knob whose pads touch it at their distance r from the approach line through the TCP
     with normals tilted out by asin(push / sum), r tan(tilt), KNOB_DEEPEN_MAX at most."""
     sensors = ctx.sensors
@@ -127,14 +128,12 @@ def deepen_on_knob(ctx: SkillContext, p, approach: np.ndarray, forces: dict[str,
     if not radii:
         return
     depth = min(float(np.median(radii)) * math.tan(tilt), KNOB_DEEPEN_MAX)
-    ctx.grip.preshape(ctx.grip.way, ctx.grip.base_angle)
-    ctx.hand_settles(REOPEN_TIME_MAX)
-    # From where the hand closed (a grasp closed again off the planned point stays off it).
-    target = ctx.plan_tcp()[:3, 3] + depth * approach
-    ctx.in_from_here(target, p["tcp_orientation"], "regrasp", n=3)
+    # Slid in closed: opened, the fingertips, no longer curled in, met the rose 7 mm short
+    # of the depth asked (standard s000150), and driven on, pressed it with 210 N (s000017).
+    ctx.in_from_here(ctx.plan_tcp()[:3, 3] + depth * approach, p["tcp_orientation"], "deepen", n=3)
     again = ctx.close_hand()
     ctx.log("grasp", f"the knob pushes the hand out {out:.0f} N of the pads' {total:.0f}: the pads are ahead of "
-                     f"its widest section; closed again {1000 * depth:.0f} mm deeper, pads "
+                     f"its widest section; the closed hand slid {1000 * depth:.0f} mm deeper, pads "
                      + ", ".join(f"{v:.0f}" for v in again.values()) + " N", push_out=out, deeper=depth)
     if touching_fingers(again) < 2:
         raise ExecutionFailure("slipped", f"the fingers do not hold the knob taken deeper (forces {again})")
