@@ -33,8 +33,9 @@ CENTRE_DEADBAND, CENTRE_ADMITTANCE, CENTRE_STEP, CENTRE_MOVES = 20.0, 1e-4, 0.00
 # normals tilted out by about asin(push / sum) (`deepen_on_knob`). There a 25 mm ball knob
 # (standard s000150) pushed the hand out with 35 N of the pads' 61: it turned with the pads
 # short of its spring at the unlatch angle, and the test pull drew the hand off it. The
-# closed hand slides that much deeper along it, KNOB_DEEPEN_MAX (m) at most: 5 and 10 mm
-# deeper the knob was turned past its latch and the door pulled open.
+# closed hand slides that much deeper along it, KNOB_DEEPEN_MAX (m) at most: grasped 5 or
+# 10 mm deeper, or slid 10 mm deeper closed, the knob was turned past its latch and the
+# door pulled open.
 KNOB_OUT_FRACTION, KNOB_DEEPEN_MAX = 0.25, 0.010
 
 
@@ -113,9 +114,9 @@ def deepen_on_knob(ctx: SkillContext, p, approach: np.ndarray, forces: dict[str,
     """A knob pushing the closed hand back out along `approach` (plan frame, unit, into the
     door) by more than KNOB_OUT_FRACTION of the pads' summed normal force `forces` (N) is
     gripped deeper (see KNOB_OUT_FRACTION), the closed hand sliding in along it, the fingers
-    closed again there: by where the widest section lies on a round
-    knob whose pads touch it at their distance r from the approach line through the TCP
-    with normals tilted out by asin(push / sum), r tan(tilt), KNOB_DEEPEN_MAX at most."""
+    closed again there: by where the widest section lies on a round knob whose pads touch
+    it at their distance r from the approach line through the TCP with normals tilted out
+    by asin(push / sum), r tan(tilt), KNOB_DEEPEN_MAX at most."""
     sensors = ctx.sensors
     a = ctx.world_R(approach)
     total = sum(forces.values())
@@ -128,8 +129,9 @@ def deepen_on_knob(ctx: SkillContext, p, approach: np.ndarray, forces: dict[str,
     if not radii:
         return
     depth = min(float(np.median(radii)) * math.tan(tilt), KNOB_DEEPEN_MAX)
-    # Slid in closed: opened, the fingertips, no longer curled in, met the rose 7 mm short
-    # of the depth asked (standard s000150), and driven on, pressed it with 210 N (s000017).
+    # Slid in closed: opened, the uncurled fingertips touched the scene beside the knob 7 mm
+    # short of the depth asked (standard s000150), and moved in open regardless, a finger
+    # pressed 210 N (s000017).
     ctx.in_from_here(ctx.plan_tcp()[:3, 3] + depth * approach, p["tcp_orientation"], "deepen", n=3)
     again = ctx.close_hand()
     ctx.log("grasp", f"the knob pushes the hand out {out:.0f} N of the pads' {total:.0f}: the pads are ahead of "
