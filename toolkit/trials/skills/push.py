@@ -39,6 +39,12 @@ PUSH_ON_RATE = 0.2  # rad/s, mean door speed of that push
 # m the hand backs off from such a door at the push's end: a leaf swung after it by the
 # closer followed a 0.1 m back-off onto the pads before the trial ended.
 PUSH_ON_BACK = 0.25
+# Share of that push over which the palm slides along the leaf from the handle, where it let
+# go, in to the plan's push radius (the front push's contact, in from the latch jamb): pushed
+# on from the handle itself, the arm reached across the latch jamb by up to 10 cm at 10-20 deg
+# and the frame held it there, the leaf stopped at 18 deg (standard s000002, s000016, EN 1154
+# size 2 and 3 closers).
+PUSH_ON_SLIDE = 0.3
 
 
 class Reposition(Skill):
@@ -243,12 +249,20 @@ class Push(Skill):
     def _on_from_here(ctx: SkillContext, p) -> list[np.ndarray]:
         """The hand's arc (world poses) about the plan's hinge from where it holds a door
         that presses on it (ctx.door_on_hand), by the plan's push and PUSH_ON_MARGIN more:
-        let go at the passable angle, such a door follows the backing-off hand shut."""
+        let go at the passable angle, such a door follows the backing-off hand shut. A hand
+        farther from the hinge than the plan's push (its radius) slides along the leaf in to
+        that radius over the first PUSH_ON_SLIDE of the arc: a point on the leaf, turned
+        with it, at a shorter distance from the hinge stays on the leaf."""
         T0 = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
         turn = p["end_angle"] - p["start_angle"] + PUSH_ON_MARGIN
-        pos, rot = arcs.arc_waypoints(arcs.foot_on_axis(T0[:3, 3], c, k), k, T0[:3, 3], turn,
-                                      len(p["waypoints"]), T0[:3, :3])
+        foot = arcs.foot_on_axis(T0[:3, 3], c, k)
+        pos, rot = arcs.arc_waypoints(foot, k, T0[:3, 3], turn, len(p["waypoints"]), T0[:3, :3])
+        r0 = float(np.linalg.norm(T0[:3, 3] - foot))
+        r1 = min(r0, float(p.get("radius", r0)))
+        share = np.clip(np.linspace(0.0, 1.0, len(pos)) / PUSH_ON_SLIDE, 0.0, 1.0)
+        scale = (r0 + share * (r1 - r0)) / r0
+        pos = foot + scale[:, None] * (pos - foot)
         return [pose(x, R) for x, R in zip(pos, rot)]
 
     @staticmethod
