@@ -252,17 +252,23 @@ class Push(Skill):
         let go at the passable angle, such a door follows the backing-off hand shut. A hand
         farther from the hinge than the plan's push (its radius) slides along the leaf in to
         that radius over the first PUSH_ON_SLIDE of the arc: a point on the leaf, turned
-        with it, at a shorter distance from the hinge stays on the leaf."""
+        with it, at a shorter distance from the hinge stays on the leaf. (Not on a push bar.)"""
         T0 = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
         turn = p["end_angle"] - p["start_angle"] + PUSH_ON_MARGIN
         foot = arcs.foot_on_axis(T0[:3, 3], c, k)
         pos, rot = arcs.arc_waypoints(foot, k, T0[:3, 3], turn, len(p["waypoints"]), T0[:3, :3])
         r0 = float(np.linalg.norm(T0[:3, 3] - foot))
-        r1 = min(r0, float(p.get("radius", r0)))
+        # A push bar's hand rests on the bar, off the leaf, which the plan's push does not
+        # leave for the face (no inset): slid along the bar, the thumb caught on it (standard
+        # s000005, size 3: 336 N held).
+        r1 = r0 if ctx.handle_type == "push_bar" else min(r0, float(p.get("radius", r0)))
         share = np.clip(np.linspace(0.0, 1.0, len(pos)) / PUSH_ON_SLIDE, 0.0, 1.0)
         scale = (r0 + share * (r1 - r0)) / r0
         pos = foot + scale[:, None] * (pos - foot)
+        if r1 < r0:
+            ctx.log("push", f"the palm slides {100 * (r0 - r1):.0f} cm in along the leaf to the plan's push radius",
+                    slide=r0 - r1)
         return [pose(x, R) for x, R in zip(pos, rot)]
 
     @staticmethod
