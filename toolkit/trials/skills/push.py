@@ -261,7 +261,7 @@ class Push(Skill):
         r0 = float(np.linalg.norm(T0[:3, 3] - foot))
         # A push bar's hand rests on the bar, off the leaf, which the plan's push does not
         # leave for the face (no inset): slid along the bar, the thumb caught on it (standard
-        # s000005, size 3: 336 N held).
+        # s000005, size 3 closer, oracle: 336 N held).
         r1 = r0 if ctx.handle_type == "push_bar" else min(r0, float(p.get("radius", r0)))
         share = np.clip(np.linspace(0.0, 1.0, len(pos)) / PUSH_ON_SLIDE, 0.0, 1.0)
         scale = (r0 + share * (r1 - r0)) / r0
