@@ -162,6 +162,20 @@ class Door:
         """Signed distance (N,) of points from the plane, metres, positive toward the sensor."""
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
+    def shows_both_edges(self) -> bool:
+        """Both vertical edges found and neither clipped: the leaf is bounded in view."""
+        return all(e is not None and not e.clipped for e in (self.left, self.right))
+
+    def on_plane_of(self, other: "Door", noise: NoiseModel, floor: float, k: float) -> bool:
+        """Whether this door's points lie on `other`'s plane: their median height over it within
+        k σ of the depth noise at their median depth, never under floor (m). A plane fitted to
+        one surface holds the median of that surface's points; the leaf recessed behind its wall
+        or standing proud of it is another surface, off the wall's plane by the recess."""
+        if not len(self.points):
+            return False
+        h = float(np.median(other.heights(self.points)))
+        return abs(h) <= float(noise.threshold(float(np.median(self.points[:, 2])), floor, k))
+
 
 def bounded_door(door: Door, left: Edge, right: Edge, grid: np.ndarray, outline: str = "convex",
                  alpha: float = 0.1) -> Door:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..cloud import PointCloud
 from ..perception.config import DoorStageConfig, HandleStageConfig
-from ..perception.door import NoDoorError, bounded_door
+from ..perception.door import PLANE_NOISE_K, NoDoorError, bounded_door
 from ..perception.handle import NoHandleError
 from .config import (DEFAULT_CONFIG, DEFAULT_LIBRARY, NoiseConfig, Offsets, ParametersConfig, PassThroughConfig,
                      PipelineConfig, RangeImageConfig, RecognitionConfig, ResolutionConfig, load_pipeline_config)
@@ -126,9 +126,17 @@ class DoorPipeline:
             # The colour region can be the wall or the floor (a leaf the colour of its
             # wall, a floor much larger than the leaf): the leaf by its geometry instead.
             try:
-                door = door_stage.run(cloud, images, noise, colour=False)
+                shape = door_stage.run(cloud, images, noise, colour=False)
             except NoDoorError:
                 raise missed from None
+            if door.shows_both_edges() and not door.on_plane_of(shape, noise, door_stage.config.plane_threshold,
+                                                                       PLANE_NOISE_K):
+                # A colour region bounded by both its edges is a leaf, not a wall or floor
+                # running out of view: a surface off its plane (the wall beside a recessed
+                # leaf) is not that leaf, and a patch proud of it is no handle of the door.
+                raise NoHandleError(f"{missed}; the leaf's plane by its geometry alone is another "
+                                    f"surface than the leaf its colour bounds by both edges") from None
+            door = shape
             handle = handle_stage.run(cloud, door, images, noise)
         door, handle = self._onto_leaf(cloud, door, handle, images, noise, door_stage, handle_stage)
         t = _lap(timing, "handle", t)
