@@ -1,11 +1,18 @@
 """Whether a door's points lie on another door's plane (perception.door.Door.on_plane_of) and
 whether a leaf is bounded by both its edges, on synthetic leaves: a leaf recessed behind its wall
-is another surface, the same leaf with its depth noise is not (camera optical frame, metres)."""
+is another surface, the same leaf with its depth noise is not; and the pipeline keeping such a
+leaf when the geometry alone finds the wall (camera optical frame, metres)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from toolkit.cloud import PointCloud
+from toolkit.perception.config import DoorStageConfig
 from toolkit.perception.door import PLANE_NOISE_K, Door, Edge
+from toolkit.perception.handle import HandleCluster, NoHandleError
+from toolkit.recognition.pipeline import DoorPipeline, PipelineConfig
+from toolkit.recognition.stages.features import Features
 from toolkit.sensors import NoiseModel
 
 NORMAL = np.array([0.4, 0.1, -0.9]) / np.linalg.norm([0.4, 0.1, -0.9])
@@ -67,3 +74,77 @@ def test_both_edges_must_be_found_and_in_view():
     assert _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge()).shows_both_edges()
     assert not _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge(clipped=True)).shows_both_edges()
     assert not _leaf(LEAF_POINT, 0.0, left=None, right=_edge()).shows_both_edges()
+
+
+# -- the pipeline's colour-to-geometry fallback (DoorPipeline.observe) ------------------------
+
+class _DoorStage:
+    """The door stage of a scan whose colour finds the leaf (`colour`) and whose geometry alone
+    finds `shape`."""
+
+    def __init__(self, colour: Door, shape: Door):
+        self.colour, self.shape = colour, shape
+        self.config = DoorStageConfig()
+
+    def run(self, cloud, images=None, noise=None, colour: bool = True) -> Door:
+        return self.colour if colour else self.shape
+
+
+class _HandleStage:
+    """No handle on the leaf the colour found (it is lost in the noise); a patch proud of any
+    other surface."""
+
+    def __init__(self, leaf: Door):
+        self.leaf = leaf
+
+    def run(self, cloud, door, images=None, noise=None) -> HandleCluster:
+        if door is self.leaf:
+            raise NoHandleError("no handle: no cluster of handle points")
+        p = np.full((20, 3), LEAF_POINT)
+        return HandleCluster(p, np.tile(-NORMAL, (20, 1)), np.full(20, 0.03), None)
+
+
+class _Stub:
+    def __init__(self, out):
+        self.out = out
+
+    def run(self, *args, **kwargs):
+        return self.out
+
+
+def _pipeline(colour: Door, shape: Door) -> DoorPipeline:
+    pipe = DoorPipeline(PipelineConfig())
+    stages = (_DoorStage(colour, shape), _HandleStage(colour))
+    pipe.stages_for = lambda images: stages
+    pipe.stages["noise"] = _Stub(_noise())
+    pipe.stages["features"] = _Stub(Features(np.array([0.0, -1.0, 0.0]), None, np.zeros(308), np.zeros(4), None))
+    return pipe
+
+
+def _scan() -> PointCloud:
+    """A small organised scan with colours at the leaf's depth (what the stubs are given)."""
+    h, w = 40, 60
+    rows, cols = np.mgrid[0:h, 0:w]
+    z = np.full(h * w, LEAF_POINT[2])
+    pts = np.stack([(cols.ravel() - w / 2) * 0.02, (rows.ravel() - h / 2) * 0.02, z], axis=1)
+    return PointCloud(pts, np.full((h * w, 3), 120, np.uint8), pixels=np.arange(h * w), image_shape=(h, w))
+
+
+def test_a_bounded_leaf_is_not_replaced_by_the_wall_beside_it():
+    leaf = _leaf(LEAF_POINT, SIGMA, left=_edge(), right=_edge())
+    wall = _leaf(LEAF_POINT + RECESS * NORMAL, SIGMA, seed=1, left=_edge(), right=_edge(clipped=True))
+    with pytest.raises(NoHandleError, match="another surface"):
+        _pipeline(leaf, wall).observe(_scan())
+
+
+def test_the_geometry_still_takes_over_from_a_region_running_out_of_view():
+    # The colour region is the wall (it runs out of view); the geometry finds the leaf.
+    wall = _leaf(LEAF_POINT + RECESS * NORMAL, SIGMA, seed=1, left=_edge(), right=_edge(clipped=True))
+    leaf = _leaf(LEAF_POINT, SIGMA, left=_edge(), right=_edge())
+    assert _pipeline(wall, leaf).observe(_scan()).door is leaf
+
+
+def test_the_geometry_takes_over_on_the_same_leaf():
+    leaf = _leaf(LEAF_POINT, SIGMA, left=_edge(), right=_edge())
+    refit = _leaf(LEAF_POINT, SIGMA, seed=2, left=_edge(), right=_edge())
+    assert _pipeline(leaf, refit).observe(_scan()).door is refit
