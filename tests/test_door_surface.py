@@ -20,6 +20,8 @@ LEAF_POINT = np.array([0.0, 0.0, 2.4])
 RECESS = 0.05  # m: the leaf behind its wall's face, as a leaf set deep in its frame is
 SIGMA = 0.02  # m: a stereo camera's depth noise at 2.4 m
 FLOOR = 0.01  # m: the door stage's plane_threshold
+LEAF_WIDTH = 0.9  # m: leaves are 0.61-1.25 m wide (DIN 18101)
+WALL_WIDTH = 2.6  # m: the wall beside a leaf, seen from 2 m
 
 
 def _noise(sigma: float = SIGMA) -> NoiseModel:
@@ -35,13 +37,15 @@ def _edge(clipped: bool = False) -> Edge:
     return Edge(np.zeros(3), np.array([0.0, -1.0, 0.0]), np.zeros((5, 3)), clipped)
 
 
-def _leaf(point: np.ndarray, sigma: float, n: int = 400, seed: int = 0, left=None, right=None) -> Door:
-    """A leaf of n points on the plane through point, moved along the line of sight by N(0, sigma)."""
+def _leaf(point: np.ndarray, sigma: float, n: int = 400, seed: int = 0, left=None, right=None,
+          width: float = LEAF_WIDTH) -> Door:
+    """A leaf `width` wide (m) of n points on the plane through point, moved along the line of
+    sight by N(0, sigma)."""
     rng = np.random.default_rng(seed)
     u = np.cross(NORMAL, [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(NORMAL, u)
-    pts = point + rng.uniform(-0.4, 0.4, (n, 1)) * u + rng.uniform(-0.9, 0.9, (n, 1)) * v
+    pts = point + rng.uniform(-0.5, 0.5, (n, 1)) * width * u + rng.uniform(-0.9, 0.9, (n, 1)) * v
     ray = pts / np.linalg.norm(pts, axis=1, keepdims=True)
     pts = pts + rng.normal(0.0, sigma, (n, 1)) * ray
     return Door(_plane(point), pts, pts, None, 1, left, right)
@@ -70,10 +74,12 @@ def test_the_noise_widens_the_test_and_the_floor_bounds_it():
     assert leaf.on_plane_of(off, _noise(0.03), FLOOR, PLANE_NOISE_K)
 
 
-def test_both_edges_must_be_found_and_in_view():
-    assert _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge()).shows_both_edges()
-    assert not _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge(clipped=True)).shows_both_edges()
-    assert not _leaf(LEAF_POINT, 0.0, left=None, right=_edge()).shows_both_edges()
+def test_a_bounded_leaf_shows_both_edges_a_leaf_wide():
+    assert _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge()).is_bounded_leaf()
+    assert not _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge(clipped=True)).is_bounded_leaf()
+    assert not _leaf(LEAF_POINT, 0.0, left=None, right=_edge()).is_bounded_leaf()
+    # A wall whose far side the data ends on shows two edges too, but is wider than any leaf.
+    assert not _leaf(LEAF_POINT, 0.0, left=_edge(), right=_edge(), width=WALL_WIDTH).is_bounded_leaf()
 
 
 # -- the pipeline's colour-to-geometry fallback (DoorPipeline.observe) ------------------------
@@ -140,6 +146,12 @@ def test_a_bounded_leaf_is_not_replaced_by_the_wall_beside_it():
 def test_the_geometry_still_takes_over_from_a_region_running_out_of_view():
     # The colour region is the wall (it runs out of view); the geometry finds the leaf.
     wall = _leaf(LEAF_POINT + RECESS * NORMAL, SIGMA, seed=1, left=_edge(), right=_edge(clipped=True))
+    leaf = _leaf(LEAF_POINT, SIGMA, left=_edge(), right=_edge())
+    assert _pipeline(wall, leaf).observe(_scan()).door is leaf
+
+
+def test_the_geometry_still_takes_over_from_a_wall_wider_than_a_leaf():
+    wall = _leaf(LEAF_POINT + RECESS * NORMAL, SIGMA, seed=1, left=_edge(), right=_edge(), width=WALL_WIDTH)
     leaf = _leaf(LEAF_POINT, SIGMA, left=_edge(), right=_edge())
     assert _pipeline(wall, leaf).observe(_scan()).door is leaf
 

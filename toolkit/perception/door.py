@@ -162,9 +162,15 @@ class Door:
         """Signed distance (N,) of points from the plane, metres, positive toward the sensor."""
         return np.asarray(points) @ self.plane[:3] + self.plane[3]
 
-    def shows_both_edges(self) -> bool:
-        """Both vertical edges found and neither clipped: the leaf is bounded in view."""
-        return all(e is not None and not e.clipped for e in (self.left, self.right))
+    def is_bounded_leaf(self) -> bool:
+        """Both vertical edges found, neither clipped, and the door's points spanning a leaf's
+        width across them (`door.leaf_min_width` to `door.leaf_max_width`, toolkit/priors.py):
+        a region bounded in view as a leaf is, not a wall beside it whose far side the data
+        happens to end on (a wall is wider than any leaf)."""
+        if any(e is None or e.clipped for e in (self.left, self.right)) or not len(self.points):
+            return False
+        width = float(np.ptp(self.points @ self.across(self.left)))
+        return prior("door.leaf_min_width") <= width <= prior("door.leaf_max_width")
 
     def on_plane_of(self, other: "Door", noise: NoiseModel, floor: float, k: float) -> bool:
         """Whether this door's points lie on `other`'s plane: their median height over it within

@@ -129,11 +129,11 @@ class DoorPipeline:
                 shape = door_stage.run(cloud, images, noise, colour=False)
             except NoDoorError:
                 raise missed from None
-            if door.shows_both_edges() and not door.on_plane_of(shape, noise, door_stage.config.plane_threshold,
-                                                                       PLANE_NOISE_K):
-                # A colour region bounded by both its edges is a leaf, not a wall or floor
-                # running out of view: a surface off its plane (the wall beside a recessed
-                # leaf) is not that leaf, and a patch proud of it is no handle of the door.
+            if door.is_bounded_leaf() and not door.on_plane_of(shape, noise, door_stage.config.plane_threshold,
+                                                                PLANE_NOISE_K):
+                # A colour region a leaf wide and bounded by both its edges is the leaf, not a
+                # wall or floor: a surface off its plane (the wall beside a recessed leaf) is
+                # not that leaf, and a patch proud of it is no handle of the door.
                 raise NoHandleError(f"{missed}; the leaf's plane by its geometry alone is another "
                                     f"surface than the leaf its colour bounds by both edges") from None
             door = shape
