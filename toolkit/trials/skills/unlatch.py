@@ -175,11 +175,12 @@ def _count_grip_gave(ctx: SkillContext, turned: float) -> None:
     ctx.log("slip", f"the grip gave on the knob after the hand turned {math.degrees(turned):.1f} deg")
 
 
-def _seated_knob(ctx: SkillContext) -> bool:
-    """A knob on a push door held by friction: the hand is seated on it (`Unlatch._seat`)."""
+def _friction_knob(ctx: SkillContext, direction: str) -> bool:
+    """A knob held by friction on a door opened by `direction` ("push": the hand is seated on
+    it, `Unlatch._seat`; "pull")."""
     swing = ctx.step("swing")
     return ctx.handle_type == "knob" and ctx.hold == "contact" and swing is not None and \
-        swing.params["direction"] == "push"
+        swing.params["direction"] == direction
 
 
 class Unlatch(Skill):
@@ -243,7 +244,7 @@ class Unlatch(Skill):
         """On a knob of a push door held by friction: in along the approach until a finger
         touches the door beyond the knob, then SEAT_CLEAR back (see the module and SEAT_*). How far in (m) the
         hand stays; 0 where no finger touched (the hand back at its grasp)."""
-        if not _seated_knob(ctx):
+        if not _friction_knob(ctx, "push"):
             return 0.0
         ctrl, sensors = ctx.ctrl, ctx.sensors
 
@@ -335,13 +336,6 @@ class Unlatch(Skill):
         return max(float(beyond), 0.0)
 
     @staticmethod
-    def _pulled_knob(ctx: SkillContext) -> bool:
-        """A knob of a pull door held by friction."""
-        swing = ctx.step("swing")
-        return ctx.handle_type == "knob" and ctx.hold == "contact" and swing is not None and \
-            swing.params["direction"] == "pull"
-
-    @staticmethod
     def _limits(ctx: SkillContext, p) -> list[float]:
         """How far (rad from rest) each try turns the handle: LATCH_TRIES times to the turn
         limit, on a lever after a first try to its usual travel (LEVER_TRAVEL)."""
@@ -387,7 +381,7 @@ class Unlatch(Skill):
             r_hand = max(float(np.linalg.norm(T0[:3, 3] - foot)), 0.02)
             stop_moment = STOP_FORCE_RISE * max(r_grip, r_hand + beyond)
             stop_force = max(STOP_FORCE_RISE, stop_moment / r_hand)
-        if self._pulled_knob(ctx):
+        if _friction_knob(ctx, "pull"):
             # A knob's own spring asks up to 1.2 N m at its unlatch angle (toolkit.trials.mechanism),
             # more than the operating force at a 20-25 mm knob's pads: read as a stop, it
             # ended the turn short of the latch (standard s000065 at 0.81 rad against 0.87,
@@ -403,7 +397,7 @@ class Unlatch(Skill):
         # its stop, holding it there with their sliding friction: that overdrives nothing.
         # Not on a pull door: there the knob so turned was held through the swing with its
         # pads at 371 N, past their limit (standard s000145).
-        pinched = _seated_knob(ctx)
+        pinched = _friction_knob(ctx, "push")
         followed = 0.0  # rad: the hand's measured turn while it kept to its commanded arc
         gave = False  # the fingers pushed open on a knob
         for i in range(1, n + 1):
