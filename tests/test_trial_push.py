@@ -47,3 +47,32 @@ def test_an_arm_inside_the_doorway_or_in_front_of_the_wall_is_clear(arm):
     assert m == pytest.approx(JAMB_CLEARANCE + 0.05, abs=1e-9)
     # The jamb on the arm, but the wall 5 cm beyond the band in front of it that counts.
     assert jamb_margin(r, q, _jamb(pts[:, 0].max() + JAMB_DEPTH + 0.05, pts[:, 1].mean(), 0.8)) == np.inf
+
+
+@pytest.mark.slow
+def test_the_push_on_from_the_hand_slides_toward_the_hinge_before_the_arm_crosses_the_jamb():
+    """A 69 mm return lever on a push door with a closer (standard set s000126), perception
+    in the loop: the leaf follows the opened hand and the push goes on from there, beside the
+    latch edge. Reaching on from there the arm crossed the latch jamb by up to 11 cm, pinned
+    on the frame while the leaf pressed a digit with 210-270 N for seconds, and the door
+    stalled at 27 deg. The palm slid toward the hinge instead, the arm keeps inside the jamb
+    and the push takes the door past passable with the pads within their limit."""
+    import json
+    from pathlib import Path
+
+    from generators.config import load_config
+    from generators.scene.spec import SceneSpec
+    from toolkit.robot import gripper
+    from toolkit.trials.trial import run_trial
+
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000126.json"
+    spec = SceneSpec.from_dict(json.loads(path.read_text()))
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "push"
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
+                  time_limit=40.0)
+    pushed = [e["message"] for e in r.events if e["kind"] in ("release", "push")]
+    assert any("pushes it on from there" in m for m in pushed), pushed
+    crossing = [m for m in pushed if m.startswith("the arm passes -")]
+    assert not crossing, crossing
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.door_max_deg >= 70.0 and r.success, (r.cause, r.message, r.door_max_deg)

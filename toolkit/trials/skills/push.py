@@ -119,11 +119,12 @@ def jamb_margin(robot, q, jamb) -> float:
     return float(edge - across.max()) if len(across) else math.inf
 
 
-def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=None) -> np.ndarray | None:
+def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=None,
+             strict: bool = False) -> np.ndarray | None:
     """Whole-body IK for a push waypoint with the base at least `floor` (m) in front of
     the closed door's plane (see Push) and, given the latch jamb (`jamb_margin`), the arm
-    JAMB_CLEARANCE inside it, or failing that as far inside as a base so placed allows;
-    None without a solution."""
+    JAMB_CLEARANCE inside it, or failing that (unless `strict`) as far inside as a base so
+    placed allows; None without a solution."""
     robot = ctx.robot
     bq = robot.base_q
     if n is None:
@@ -152,12 +153,29 @@ def _push_ik(ctx: SkillContext, T, seed, q_prev, n, plane, floor: float, jamb=No
         q, ok, _ = robot.solve_ik(T, s0, base_weight=1e4, restarts=0, max_iterations=60)
         if fits(q, ok):
             return q
-    if not found:
+    if not found or strict:
         return None
     margin, q = max(found, key=lambda f: f[0])
     ctx.log("push", f"the arm passes {margin * 100:.0f} cm inside the latch jamb: no base in front of the "
                     f"wall keeps it {JAMB_CLEARANCE * 100:.0f} cm inside")
     return q
+
+
+def _slid_push_ik(ctx: SkillContext, T, to_hinge, start: float, seed, q_prev, n, plane, floor: float, jamb,
+                  strict: bool) -> tuple[np.ndarray | None, float]:
+    """`_push_ik` for the push waypoint T with the palm slid `start` (m) along the leaf
+    toward the hinge (`to_hinge`, world, from T to the hinge axis), and PUSH_SLIDE_STEP
+    farther each time it finds nothing, up to PUSH_SLIDE_MAX and no nearer the hinge than
+    PUSH_MIN_RADIUS: (the configuration or None, the slide it reached)."""
+    r = float(np.linalg.norm(to_hinge))
+    qi, at = None, start
+    while qi is None and at <= PUSH_SLIDE_MAX + 1e-9 and (at == 0 or r - at > PUSH_MIN_RADIUS):
+        Ti = T.copy()
+        Ti[:3, 3] = T[:3, 3] + at * to_hinge / r
+        qi = _push_ik(ctx, Ti, seed, q_prev, n, plane, floor, jamb, strict)
+        if qi is None:
+            at += PUSH_SLIDE_STEP
+    return qi, at
 
 
 class Push(Skill):
@@ -191,14 +209,15 @@ class Push(Skill):
             # Out of reach: the palm slides along the leaf toward the hinge, where the face
             # is nearer to the wall at a given angle (and stays there for the rest).
             to_hinge = arcs.foot_on_axis(T[:3, 3], plane, k) - T[:3, 3]
-            r = float(np.linalg.norm(to_hinge))
-            qi = None
-            while qi is None and inset <= PUSH_SLIDE_MAX + 1e-9 and (inset == 0 or r - inset > PUSH_MIN_RADIUS):
-                Ti = T.copy()
-                Ti[:3, 3] = T[:3, 3] + inset * to_hinge / r
-                qi = _push_ik(ctx, Ti, seed, q, n, plane, floor, jamb)
-                if qi is None:
-                    inset += PUSH_SLIDE_STEP
+            # So too before the arm crosses the latch jamb: reaching across it, the arm was
+            # pinned on the frame while the leaf pressed on the open hand (standard s000126:
+            # a digit 210-270 N for seconds, the door at 27 deg; seed 7's s000160 broke free
+            # and struck the leaf out of the hand). Only where no slide keeps it inside, the
+            # least crossing from the slide the push had.
+            qi, at = _slid_push_ik(ctx, T, to_hinge, inset, seed, q, n, plane, floor, jamb, jamb is not None)
+            if qi is None and jamb is not None:
+                qi, at = _slid_push_ik(ctx, T, to_hinge, inset, seed, q, n, plane, floor, jamb, False)
+            inset = at
             if qi is None:
                 if i == 0:
                     raise ExecutionFailure("ik_failed", "push waypoint 0: no IK solution")
