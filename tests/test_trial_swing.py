@@ -4,7 +4,8 @@ its encoders would. A door that stops coming along ends the swing as a failure w
 carries its angle needs, instead of carrying on to the trial's time limit.
 
 The held push swing (Swing._push_held) on a stand-in hand the same way; and one staged
-scene (slow) on which a digit caught on the jamb's lining overloaded a pad.
+scene (slow) on which a digit caught on the jamb's lining overloaded a pad; and one (slow) whose
+fingertips, uncurling behind a pulled knob, pressed the leaf back toward shut.
 
 World frame z up; hinge at the origin, the hand 0.8 m from it; radians.
 """
@@ -50,7 +51,8 @@ class _Door:
 
 def _pull(monkeypatch, door: _Door, angle=math.radians(80.0)):
     monkeypatch.setattr(swing, "carry", door.carry)
-    ctx = SimpleNamespace(sensors=door, hold="contact", planned_paths={}, world=lambda p: np.asarray(p, float),
+    ctx = SimpleNamespace(sensors=door, hold="contact", handle_type="lever", planned_paths={},
+                          world=lambda p: np.asarray(p, float),
                           world_R=lambda R: np.asarray(R, float), log=lambda *a, **k: None)
     p = {"waypoints": [[RADIUS, 0.0, 1.0]], "axis_point": [0.0, 0.0, 1.0], "axis": [0.0, 0.0, 1.0], "angle": angle}
     swing.Swing()._pull(ctx, p)
@@ -247,5 +249,34 @@ def test_a_digit_caught_on_the_lining_is_eased_off_at_once():
     held = max(held_force(swing_forces[i:i + SUSTAIN_SAMPLES])
                for i in range(len(swing_forces) - SUSTAIN_SAMPLES + 1))
     assert held <= gripper.pad_force_limit(), held
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_fingertips_that_uncurl_onto_the_leaf_behind_a_pulled_knob_draw_the_hand_back():
+    """A knob on a pull door (standard set s000199), the oracle's plan: once the door gave,
+    the grip settled to the way's own distal target and the uncurling tips, behind the knob,
+    pressed the leaf back from 5.4 to 3.9 deg with a pad at 230-290 N for 0.25 s
+    (finger_overload). Drawn back along the approach while a digit presses beside the knob,
+    the hand keeps the leaf from closing and the pads within their limit."""
+    import json
+    from pathlib import Path
+
+    from generators.config import DatasetConfig
+    from generators.scene.spec import SceneSpec
+    from toolkit.robot import gripper
+    from toolkit.trials.trial import run_trial
+
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000199.json"
+    spec = SceneSpec.from_dict(json.loads(path.read_text()))
+    assert spec.handle["type"] == "knob" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    swing_samples = [s for s in r.samples if s.step == "swing"]
+    assert swing_samples, [e["message"] for e in r.events]
+    t0, a0 = swing_samples[0].t, swing_samples[0].hinge
+    early = [s.hinge for s in swing_samples if s.t <= t0 + 0.5]
+    # rad: the leaf does not go back toward shut by more than a few tenths of a degree.
+    assert min(early) >= a0 - math.radians(0.3), (math.degrees(a0), math.degrees(min(early)))
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.success, (r.cause, r.message)

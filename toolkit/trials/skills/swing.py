@@ -55,6 +55,15 @@ EASE_BACK, EASE_TIME = 0.005, 0.05
 # at the end of a held push swing, beyond which the knob is turned back before the hand
 # lets go (Swing._push_held); a free grip reads nothing there.
 FRAME_TOUCH = 10.0
+# A pulled knob's grip settles, once the door gives, to the way's own distal target
+# (skills/unlatch.py): the distal phalanges uncurl and their tips, behind the knob, meet the
+# leaf. Pressing on it they drove it back toward shut, 5.7 to 2.9 deg, a pad at 230-290 N for
+# 0.25 s (standard s000199). Over TIPS_TIME (s), while a digit bears more than FRAME_TOUCH on
+# the scene beside the knob, the hand draws back along its approach TIPS_STEP (m) per
+# TIPS_STEP_TIME (s), TIPS_BACK_MAX (m) at most (`Swing._clear_tips`): the way the leaf opens.
+# At 2 or 4 mm a step the leaf no longer closed, but a pad still held 216-229 N over the
+# criterion's 0.2 s there; at 6 mm, 191-202 N.
+TIPS_TIME, TIPS_STEP, TIPS_STEP_TIME, TIPS_BACK_MAX = 0.3, 0.006, 0.02, 0.04
 # Carries of a pulled door beyond the target angle's share of HINGE_REFIT_ANGLE parts: each
 # re-fit may find a little less turned than commanded (the compliant hand lags the leaf).
 CARRY_MARGIN = 2
@@ -300,6 +309,30 @@ class Swing(Skill):
         if ok:
             ctx.ctrl.move_to(q, min_time=0.6, settle=0.2)
 
+    @staticmethod
+    def _clear_tips(ctx: SkillContext) -> None:
+        """The hand drawn back along its approach while a digit presses the scene beside
+        the pulled knob (see TIPS_TIME); nothing where none does."""
+        ctrl, sensors = ctx.ctrl, ctx.sensors
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+        back, most, t_end = 0.0, 0.0, ctrl.t + TIPS_TIME
+        while ctrl.t < t_end:
+            beside = sensors.finger_force_off_handle()
+            most = max(most, beside)
+            if beside <= FRAME_TOUCH or back + TIPS_STEP > TIPS_BACK_MAX + 1e-9:
+                ctrl.wait(TIPS_STEP_TIME)
+                continue
+            target = T.copy()
+            target[:3, 3] = T[:3, 3] - (back + TIPS_STEP) * T[:3, 2]
+            q, ok, _ = ctx.robot.solve_ik(target, ctrl.q_cmd, base_weight=50.0, restarts=0)
+            if not ok:
+                break
+            back += TIPS_STEP
+            ctrl.move_to(q, min_time=TIPS_STEP_TIME, settle=0.0)
+        if back > 0:
+            ctx.log("swing", f"a digit pressed {most:.0f} N on the scene beside the knob as the grip settled: "
+                             f"the hand drew back {1000 * back:.0f} mm along its approach", tips_back=back)
+
     def _pull(self, ctx: SkillContext, p) -> None:
         """Carried round the planned hinge by HINGE_REFIT_ANGLE, then by that much again and
         again, each time round the hinge re-estimated from the hand's whole path so far: an
@@ -310,6 +343,8 @@ class Swing(Skill):
         a carry that turns it by less than STALL_SHARE of its command ends the swing as a
         failure (latch_not_freed while the pads still touch the handle, slipped when not)."""
         ctx.planned_paths["swing"] = np.array([ctx.world(w) for w in p["waypoints"]])
+        if ctx.handle_type == "knob" and ctx.hold == "contact":
+            self._clear_tips(ctx)
         c, k = ctx.world(p["axis_point"]), ctx.world_R(p["axis"])
         c0, k0 = c, k
         T0 = ctx.sensors.tcp_pose()
