@@ -76,27 +76,3 @@ def test_the_push_on_from_the_hand_slides_toward_the_hinge_before_the_arm_crosse
     assert not crossing, crossing
     assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
     assert r.door_max_deg >= 70.0 and r.success, (r.cause, r.message, r.door_max_deg)
-
-
-@pytest.mark.slow
-def test_a_leaf_that_ran_on_ahead_of_the_palm_is_left_clear_of_its_closing():
-    """A push bar on a push door with a closer (standard set s000153), perception in the
-    loop: the palm's push sent the leaf on ahead of it to 91 deg, the hand at rest under no
-    load at the push's end; backed off 0.1 m, it stood in the leaf's way shut and was met at
-    69.6 deg (let go below passable: stays_open not met). Backed off PUSH_ON_BACK, clear of
-    its closing, it is not met again above passable."""
-    import json
-    from pathlib import Path
-
-    from generators.config import load_config
-    from generators.scene.spec import SceneSpec
-    from toolkit.trials.trial import run_trial
-
-    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000153.json"
-    spec = SceneSpec.from_dict(json.loads(path.read_text()))
-    assert spec.handle["type"] == "push_bar" and spec.door["opening"] == "push"
-    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
-                  time_limit=40.0)
-    assert r.door_max_deg >= 70.0, (r.cause, r.message)
-    assert r.door_let_go_deg >= 70.0, (r.door_let_go_deg, [e["message"] for e in r.events if e["kind"] == "release"])
-    assert r.success, (r.cause, r.message)

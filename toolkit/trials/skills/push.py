@@ -14,7 +14,6 @@ from toolkit.robot.model import ARM_AXIS_LINKS
 from ..failures import ExecutionFailure
 from .base import Skill, SkillContext, pose
 from .reach import FAR_STANDOFF, READY_SEED, STOW_SEED
-from .swing import lag
 
 # m, base centre to the closed door's plane at least: half the base's depth, a few degrees of
 # heading, the frame's depth.
@@ -40,12 +39,6 @@ PUSH_ON_RATE = 0.2  # rad/s, mean door speed of that push
 # m the hand backs off from such a door at the push's end: a leaf swung after it by the
 # closer followed a 0.1 m back-off onto the pads before the trial ended.
 PUSH_ON_BACK = 0.25
-# m between the commanded and the measured TCP (encoders) at the end of a palm push, within
-# which no leaf presses on the hand: a leaf that ran on ahead of the palm, and that a closer
-# swings back, meets a hand backed off 0.1 m on its way shut (standard s000153, a push bar:
-# at 69.6 deg, let go below passable); backed off PUSH_ON_BACK it does not. A leaf that
-# presses on the hand follows a back-off that long (seed 7's s000066, s000120).
-LEAF_ON_HAND_LAG = 0.001
 
 
 class Reposition(Skill):
@@ -243,9 +236,7 @@ class Push(Skill):
         ctrl.wait(0.3)
         # Let go: back the hand off the leaf.
         T = robot.tcp_pose(ctrl.q_cmd)
-        held = lag(ctx)
-        ctx.log("push", f"at the push's end the hand is held {1000 * held:.1f} mm back", held_back=held)
-        if (ctx.door_on_hand or held <= LEAF_ON_HAND_LAG) and self._clear_of_the_leaf(ctx, T):
+        if ctx.door_on_hand and self._clear_of_the_leaf(ctx, T):
             return
         back = T.copy()
         back[:3, 3] = T[:3, 3] - 0.10 * T[:3, 2]
