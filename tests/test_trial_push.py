@@ -1,6 +1,6 @@
 """The palm push's rule for the latch jamb (`jamb_margin`) on the robot's own kinematics:
-a wall plane and a jamb placed about the arm of a robot at rest, in the ready pose; and one
-staged scene (slow) whose closer swung the pushed leaf back onto the backing-off hand."""
+a wall plane and a jamb placed about the arm of a robot at rest, in the ready pose; and
+staged scenes (slow) of pushes on from the hand."""
 from __future__ import annotations
 
 import numpy as np
@@ -57,22 +57,43 @@ def test_the_push_on_from_the_hand_slides_toward_the_hinge_before_the_arm_crosse
     on the frame while the leaf pressed a digit with 210-270 N for seconds, and the door
     stalled at 27 deg. The palm slid toward the hinge instead, the arm keeps inside the jamb
     and the push takes the door past passable with the pads within their limit."""
+    from toolkit.robot import gripper
+
+    r, pushed = _staged_push("s000126", oracle=False)
+    assert any("pushes it on from there" in m for m in pushed), pushed
+    crossing = [m for m in pushed if m.startswith("the arm passes -")]
+    assert not crossing, crossing
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.door_max_deg >= 70.0 and r.success, (r.cause, r.message, r.door_max_deg)
+
+
+def _staged_push(scene_id: str, oracle: bool):
+    """The trial of a staged lever push door (tests/fixtures/trial_scenes) and its release
+    and push messages."""
     import json
     from pathlib import Path
 
     from generators.config import load_config
     from generators.scene.spec import SceneSpec
-    from toolkit.robot import gripper
     from toolkit.trials.trial import run_trial
 
-    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000126.json"
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / f"{scene_id}.json"
     spec = SceneSpec.from_dict(json.loads(path.read_text()))
     assert spec.handle["type"] == "lever" and spec.door["opening"] == "push"
-    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
+    r = run_trial(None, "", oracle=oracle, spec=spec, dataset_config=load_config("configs/datasets/standard.yaml"),
                   time_limit=40.0)
-    pushed = [e["message"] for e in r.events if e["kind"] in ("release", "push")]
+    return r, [e["message"] for e in r.events if e["kind"] in ("release", "push")]
+
+
+@pytest.mark.slow
+def test_a_palm_slid_in_past_its_reach_slides_back_out_along_the_leaf():
+    """A return lever on a push door without a closer (standard set s000129), oracle: the
+    leaf follows the opened hand 19 cm out from the plan's push radius. Slid in along the
+    leaf to keep the arm inside the latch jamb, the palm reached nothing farther on the arc
+    three waypoints on and the push ended with the door at 27 deg. Slid back out to where
+    it reaches, the push takes the door past passable without the arm crossing the jamb."""
+    r, pushed = _staged_push("s000129", oracle=True)
     assert any("pushes it on from there" in m for m in pushed), pushed
-    crossing = [m for m in pushed if m.startswith("the arm passes -")]
-    assert not crossing, crossing
-    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert not [m for m in pushed if m.startswith("push ends at waypoint")], pushed
+    assert not [m for m in pushed if m.startswith("the arm passes -")], pushed
     assert r.door_max_deg >= 70.0 and r.success, (r.cause, r.message, r.door_max_deg)

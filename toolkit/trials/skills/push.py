@@ -223,6 +223,14 @@ class Push(Skill):
             qi, at = _slid_push_ik(ctx, T, to_hinge, inset, seed, q, n, plane, floor, jamb, jamb is not None)
             if qi is None and jamb is not None:
                 qi, at = _slid_push_ik(ctx, T, to_hinge, inset, seed, q, n, plane, floor, jamb, False)
+            if qi is None and inset > 0:
+                # Slid in to keep the arm inside the jamb, the palm may reach nothing farther
+                # on the arc from there (standard s000129, return lever, push: the push ended
+                # at 27 deg): it slides back out along the leaf to the least slide that reaches.
+                qi, at = _slid_push_ik(ctx, T, to_hinge, 0.0, seed, q, n, plane, floor, jamb, False)
+                if qi is not None:
+                    ctx.log("push", f"waypoint {i} out of reach with the palm {100 * inset:.0f} cm in along the "
+                                    f"leaf: it slides back out to {100 * at:.0f} cm", slide=at)
             inset = at
             if qi is None:
                 if i == 0:
