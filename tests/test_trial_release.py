@@ -55,3 +55,26 @@ def test_a_pulled_leaf_that_coasts_onto_the_backed_off_hand_is_left_again():
     r = run_trial(None, "", oracle=True, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
     assert r.released, [e["message"] for e in r.events]
     assert r.success, (r.cause, r.message)
+
+
+@pytest.mark.slow
+def test_a_lever_springing_back_onto_an_opening_finger_is_given_way_to():
+    """A return lever on a pull door (standard s000026), perception in the loop, the door
+    pulled open to 89 deg: as the fingers on top opened off the lever turned to 0.77 rad, it
+    sprang back to 0.55 rad onto finger_1 and pressed it with 207 N, held over the pad's
+    206 N limit (the trial failed finger_overload). The hand gives way along the wrist
+    force, and no pad is pressed beyond its limit for longer than a moment."""
+    import json
+    from pathlib import Path
+
+    from generators.config import DatasetConfig
+    from generators.scene.spec import SceneSpec
+    from toolkit.trials.trial import run_trial
+
+    path = Path(__file__).parent / "fixtures" / "trial_scenes" / "s000026.json"
+    spec = SceneSpec.from_dict(json.loads(path.read_text()))
+    assert spec.handle["type"] == "lever" and spec.door["opening"] == "pull"
+    r = run_trial(None, "", oracle=False, spec=spec, dataset_config=DatasetConfig(), time_limit=40.0)
+    assert r.released, [e["message"] for e in r.events]
+    assert r.max_finger_force_sustained <= gripper.pad_force_limit(), r.max_finger_force_sustained
+    assert r.success, (r.cause, r.message)

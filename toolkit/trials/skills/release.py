@@ -41,6 +41,11 @@ PULLED_WATCH = 0.6
 # backs off once its fingers' encoders show them at rest, FingersSettled), and the fingers
 # on top before the thumb's side slides clear.
 OPEN_TIME_MAX, THUMB_OPEN_TIME_MAX = 0.5, 0.3
+# Share of the pad limit at which a finger opening off a turned lever is pressed by the lever
+# springing back up under it (standard s000026: finger_1 at 207 N against the 206 N limit
+# within 0.05 s of opening, 110-140 N while the hand slid clear); the hand then gives way
+# along the wrist force, GIVE_STEP (m) in GIVE_TIME (s) a time, at most GIVE_STEPS times.
+GIVE_SHARE, GIVE_STEP, GIVE_TIME, GIVE_STEPS = 0.25, 0.01, 0.04, 4
 
 
 def tip_advance(ctx: SkillContext) -> float:
@@ -179,13 +184,43 @@ class Release(Skill):
         toward its thumb's side (-TCP x: the hand closes thumb -> fingers along +x), clear
         of the grip; then the whole hand opens."""
         ctx.grip.open_fingers()
-        ctx.hand_settles(THUMB_OPEN_TIME_MAX)
+        t0 = ctx.ctrl.t
+        _give_way(ctx, THUMB_OPEN_TIME_MAX)
+        ctx.hand_settles(max(THUMB_OPEN_TIME_MAX - (ctx.ctrl.t - t0), 0.0))
         T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         clear = T.copy()
         clear[:3, 3] = T[:3, 3] - THUMB_CLEARANCE * T[:3, 0]
         q, ok, _ = ctx.robot.solve_ik(clear, ctx.ctrl.q_cmd, base_weight=50.0, restarts=1)
         if ok:
             ctx.ctrl.move_to(q, min_time=0.3, settle=0.05)
+
+
+def _give_way(ctx: SkillContext, max_seconds: float) -> None:
+    """While the fingers open, the hand gives way to a handle pressing a pad beyond GIVE_SHARE
+    of its limit: it moves along the force the wrist sensor reads (world), out of the way of
+    a lever springing back up, until no pad is pressed like that."""
+    ctrl = ctx.ctrl
+    limit = GIVE_SHARE * gripper.pad_force_limit()
+
+    def pressed() -> bool:
+        return max(ctx.sensors.finger_forces().values(), default=0.0) > limit
+
+    ctrl.wait_until(pressed, max_seconds)
+    for _ in range(GIVE_STEPS):
+        if not pressed():
+            return
+        f = ctx.sensors.wrist_force()
+        n = float(np.linalg.norm(f))
+        if n == 0.0:
+            return
+        T = ctx.robot.tcp_pose(ctrl.q_cmd)
+        T[:3, 3] = T[:3, 3] + GIVE_STEP * f / n
+        q, ok, _ = ctx.robot.solve_ik(T, ctrl.q_cmd, base_weight=50.0, restarts=1)
+        if not ok:
+            return
+        ctx.log("release", f"a pad is pressed by {max(ctx.sensors.finger_forces().values()):.0f} N as the "
+                           f"fingers open: the hand gives way along the wrist force")
+        ctrl.move_to(q, min_time=GIVE_TIME, settle=0.0)
 
 
 def _palm_follows(ctx: SkillContext) -> bool:
