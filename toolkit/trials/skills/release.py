@@ -10,6 +10,8 @@ import numpy as np
 from toolkit.planning.contact_sensing import door_gave, handle_moved
 from toolkit.robot import gripper, model
 
+from ..controller import PHYSICS_HZ
+from ..grip import FingersSettled
 from .base import Skill, SkillContext
 
 RELEASE_RETRIES = 2  # further back-offs while a finger still touches the handle
@@ -184,9 +186,7 @@ class Release(Skill):
         toward its thumb's side (-TCP x: the hand closes thumb -> fingers along +x), clear
         of the grip; then the whole hand opens."""
         ctx.grip.open_fingers()
-        t0 = ctx.ctrl.t
         _give_way(ctx, THUMB_OPEN_TIME_MAX)
-        ctx.hand_settles(max(THUMB_OPEN_TIME_MAX - (ctx.ctrl.t - t0), 0.0))
         T = ctx.robot.tcp_pose(ctx.ctrl.q_cmd)
         clear = T.copy()
         clear[:3, 3] = T[:3, 3] - THUMB_CLEARANCE * T[:3, 0]
@@ -196,31 +196,37 @@ class Release(Skill):
 
 
 def _give_way(ctx: SkillContext, max_seconds: float) -> None:
-    """While the fingers open, the hand gives way to a handle pressing a pad beyond GIVE_SHARE
-    of its limit: it moves along the force the wrist sensor reads (world), out of the way of
-    a lever springing back up, until no pad is pressed like that."""
+    """While the fingers open (until their encoders are at rest, max_seconds at most), the
+    hand gives way to a handle pressing a pad beyond GIVE_SHARE of its limit: it moves along
+    the force the wrist sensor reads (world), out of the way of a lever springing back up,
+    until no pad is pressed like that; then the fingers are let settle."""
     ctrl = ctx.ctrl
     limit = GIVE_SHARE * gripper.pad_force_limit()
+    settled = FingersSettled(ctx.robot, PHYSICS_HZ)
+    t0 = ctrl.t
 
     def pressed() -> bool:
         return max(ctx.sensors.finger_forces().values(), default=0.0) > limit
 
-    ctrl.wait_until(pressed, max_seconds)
+    ctrl.wait_until(lambda: pressed() or settled(), max_seconds)
+    if not pressed():
+        return
     for _ in range(GIVE_STEPS):
         if not pressed():
-            return
+            break
         f = ctx.sensors.wrist_force()
         n = float(np.linalg.norm(f))
         if n == 0.0:
-            return
+            break
         T = ctx.robot.tcp_pose(ctrl.q_cmd)
         T[:3, 3] = T[:3, 3] + GIVE_STEP * f / n
         q, ok, _ = ctx.robot.solve_ik(T, ctrl.q_cmd, base_weight=50.0, restarts=1)
         if not ok:
-            return
+            break
         ctx.log("release", f"a pad is pressed by {max(ctx.sensors.finger_forces().values()):.0f} N as the "
                            f"fingers open: the hand gives way along the wrist force")
         ctrl.move_to(q, min_time=GIVE_TIME, settle=0.0)
+    ctx.hand_settles(max(max_seconds - (ctrl.t - t0), 0.0))
 
 
 def _palm_follows(ctx: SkillContext) -> bool:
