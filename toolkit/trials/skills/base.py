@@ -183,6 +183,14 @@ class SkillContext:
         self.planned_paths[what] = pts
         self.ctrl.follow(qs, seg_time=0.15)
 
+    def shifted_ik(self, d) -> np.ndarray | None:
+        """The arm's configuration with the TCP moved by d (world, m) from its commanded pose,
+        orientation kept, the base nearly still; None without an IK solution."""
+        T = self.robot.tcp_pose(self.ctrl.q_cmd)
+        T[:3, 3] += d
+        q, ok, _ = self.robot.solve_ik(T, self.ctrl.q_cmd, base_weight=50.0, restarts=1)
+        return q if ok else None
+
     def hand_settles(self, max_seconds: float) -> float:
         """Wait until the hand's fingers, commanded to a new shape, are at rest (their
         encoders, FingersSettled), max_seconds at most; the seconds waited."""

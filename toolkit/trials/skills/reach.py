@@ -101,9 +101,8 @@ def centre_on_grip(ctx: SkillContext) -> None:
         if mag <= CENTRE_DEADBAND:
             return
         d = min(CENTRE_ADMITTANCE * (mag - CENTRE_DEADBAND), CENTRE_STEP) * f / mag
-        T[:3, 3] += d
-        q, ok, _ = ctx.robot.solve_ik(T, ctrl.q_cmd, base_weight=50.0, restarts=1)
-        if not ok:
+        q = ctx.shifted_ik(d)
+        if q is None:
             return
         ctrl.move_to(q, min_time=0.2, settle=0.1)
         ctx.log("grasp", f"the handle pushes the hand {mag:.0f} N across the approach: the hand moves "

@@ -218,10 +218,8 @@ def _give_way(ctx: SkillContext, max_seconds: float) -> None:
         n = float(np.linalg.norm(f))
         if n == 0.0:
             break
-        T = ctx.robot.tcp_pose(ctrl.q_cmd)
-        T[:3, 3] = T[:3, 3] + GIVE_STEP * f / n
-        q, ok, _ = ctx.robot.solve_ik(T, ctrl.q_cmd, base_weight=50.0, restarts=1)
-        if not ok:
+        q = ctx.shifted_ik(GIVE_STEP * f / n)
+        if q is None:
             break
         ctx.log("release", f"a pad is pressed by {max(ctx.sensors.finger_forces().values()):.0f} N as the "
                            f"fingers open: the hand gives way along the wrist force")
